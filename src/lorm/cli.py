@@ -1,0 +1,359 @@
+"""The ``lorm`` command line: info, render-pose, reference, train, eval, policies, demo."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import lorm  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from lorm.terrain import TERRAINS, TerrainConfig
+
+
+class CliError(Exception):
+    """A user error reported as one line and exit code 2."""
+
+
+def _add_terrain_args(p: argparse.ArgumentParser, default: str = "plain") -> None:
+    p.add_argument(
+        "--terrain", default=default, help=f"terrain: {', '.join(TERRAINS)} (default {default})"
+    )
+    p.add_argument(
+        "--angle", type=float, default=0.1, help="slope angle [rad] (default 0.1, < 0.5)"
+    )
+    p.add_argument(
+        "--amplitude", type=float, default=0.02, help="uneven ground height [m] (default 0.02)"
+    )
+    p.add_argument("--terrain-seed", type=int, default=0, help="uneven ground seed (default 0)")
+
+
+def _terrain(args) -> TerrainConfig:
+    return TerrainConfig(
+        args.terrain, angle=args.angle, amplitude=args.amplitude, seed=args.terrain_seed
+    )
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=2))
+
+
+# --- info --------------------------------------------------------------------------------------
+def cmd_info(args) -> None:
+    from lorm.robot.info import robot_info
+
+    info = robot_info(args.servo)
+    if args.json:
+        _print_json(info)
+        return
+    print(f"Darwin-OP model (servo model: {info['servo']})")
+    print(f"  total mass       {info['mass_kg']:.4f} kg")
+    print(f"  standing height  {info['height_m']:.4f} m (zero pose, sole to top of head)")
+    print(
+        f"  timestep         {info['timestep'] * 1000:.1f} ms; control step {info['control_dt'] * 1000:.0f} ms"
+    )
+    print(f"  torque limit     {info['torque_limit_nm']} N·m")
+    print("  joints (rad range):")
+    for name in info["joints"]:
+        lo, hi = info["joint_ranges"][name]
+        print(f"    {name:10s} [{lo:+.2f}, {hi:+.2f}]")
+
+
+# --- render-pose -------------------------------------------------------------------------------
+def cmd_render_pose(args) -> None:
+    from lorm.gait import WalkingEngine
+    from lorm.robot.model import build_model, pose_on_ground
+    from lorm.viz.video import render_still
+
+    model, terrain = build_model(_terrain(args), args.servo)
+    qpos = pose_on_ground(model, terrain, WalkingEngine().standing_pose(), x=args.x)
+    out = render_still(model, qpos, Path(args.out), width=args.width, height=args.height)
+    print(f"wrote {out}")
+
+
+# --- reference ---------------------------------------------------------------------------------
+def cmd_reference(args) -> None:
+    from lorm.reference.motion import load_reference, reference_path
+    from lorm.robot.model import robot_checksum
+
+    if args.action == "build":
+        from lorm.reference.record import record_reference
+
+        ref = record_reference(args.servo)
+        out = ref.save(Path(args.out) if args.out else reference_path(args.servo))
+        print(f"wrote {out} (robot checksum {ref.metadata['robot_checksum']})")
+    elif args.action == "eval":
+        from lorm.evaluation.metrics import compute_metrics
+        from lorm.reference.record import evaluate_engine
+
+        rollout = evaluate_engine(
+            _terrain(args),
+            steps=args.steps,
+            servo=args.servo,
+            heading_feedback=args.heading_feedback,
+        )
+        metrics = compute_metrics(rollout)
+        metrics["policy"] = "reference"
+        metrics["servo"] = args.servo
+        _print_json(metrics) if args.json else print(_metrics_text(metrics))
+        if args.plots:
+            from lorm.viz.plots import write_all_plots
+
+            write_all_plots(rollout, Path(args.plots), terrain_height_fn=None, prefix="reference_")
+    elif args.action == "plot":
+        from lorm.viz.plots import plot_reference_cycle
+
+        ref = load_reference(servo=args.servo, expected_checksum=robot_checksum(args.servo))
+        sym = ref.symmetrized()
+        out = plot_reference_cycle(
+            ref.actions, sym.actions, Path(args.out or "reference_cycle.png")
+        )
+        print(f"wrote {out}")
+
+
+def _metrics_text(m: dict) -> str:
+    return "\n".join(f"{k:28s} {v}" for k, v in m.items())
+
+
+# --- train -------------------------------------------------------------------------------------
+def _env_config_from_args(args, base=None):
+    from lorm.envs.config import LormConfig, PushConfig, RewardWeights
+
+    cfg = base or LormConfig()
+    changes = {}
+    for arg, fieldname in (("task", "task"), ("target_speed", "target_speed"), ("symmetry", "symmetry"),
+                           ("mirror", "mirror"), ("init", "init"), ("noise", "action_noise_std"),
+                           ("l_max", "l_max"), ("servo", "servo"), ("max_episode_steps", "max_episode_steps")):  # fmt: skip
+        value = getattr(args, arg, None)
+        if value is not None:
+            changes[fieldname] = value
+    if getattr(args, "terrain", None) is not None:
+        changes["terrain"] = _terrain(args)
+    if getattr(args, "w_imitation", None) is not None:
+        w = args.w_imitation
+        changes["rewards"] = dataclasses.replace(
+            cfg.rewards if base else RewardWeights(), imitation=w, task=round(1 - w, 10)
+        )
+    if getattr(args, "push", None) is not None:
+        fx, fy = args.push
+        changes["pushes"] = PushConfig(force_x=fx, force_y=fy, random=not args.push_fixed)
+    return dataclasses.replace(cfg, **changes)
+
+
+def _read_config_file(path: str) -> dict:
+    p = Path(path)
+    if not p.exists():
+        raise CliError(f"config file {p} not found")
+    text = p.read_text()
+    if p.suffix == ".toml":
+        import tomllib
+
+        return tomllib.loads(text)
+    import yaml
+
+    data = yaml.safe_load(text)
+    if not isinstance(data, dict):
+        raise CliError(f"config file {p} must hold a mapping with 'env' and/or 'train' sections")
+    return data
+
+
+def cmd_train(args) -> None:
+    from lorm.envs.config import LormConfig, config_from_dict
+    from lorm.training import get_preset, train
+
+    file_cfg = _read_config_file(args.config) if args.config else {}
+    env_base = (
+        config_from_dict(file_cfg.get("env", {}))
+        if file_cfg.get("env")
+        else LormConfig(action_noise_std=0.01)
+    )
+    env_cfg = _env_config_from_args(args, env_base)
+    train_over = dict(file_cfg.get("train", {}))
+    for arg, name in (("total_steps", "total_steps"), ("seed", "seed"), ("num_envs", "num_envs"),
+                      ("nthread", "nthread"), ("checkpoint_every", "checkpoint_every")):  # fmt: skip
+        if getattr(args, arg) is not None:
+            train_over[name] = getattr(args, arg)
+    if "net_arch" in train_over:
+        train_over["net_arch"] = tuple(train_over["net_arch"])
+    preset = args.preset or train_over.pop("preset", "fast")
+    train_over.pop("preset", None)
+    try:
+        cfg = get_preset(preset, **train_over)
+    except TypeError as exc:
+        raise CliError(f"bad training option in {args.config}: {exc}") from exc
+    out = train(
+        env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv
+    )
+    print(f"policy written to {out}")
+
+
+# --- eval --------------------------------------------------------------------------------------
+def evaluate_policy_cli(args):
+    from lorm.evaluation.metrics import compute_metrics
+    from lorm.evaluation.runner import run_episode
+    from lorm.policies import load_policy
+
+    policy = load_policy(args.policy)
+    base = dataclasses.replace(
+        policy.env_config,
+        action_noise_std=args.noise or 0.0,
+        pushes=dataclasses.replace(policy.env_config.pushes, force_x=0.0, force_y=0.0),
+    )
+    env_cfg = _env_config_from_args(args, base)
+    rollout, summary = run_episode(
+        policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name
+    )
+    metrics = compute_metrics(rollout)
+    metrics.update(policy=policy.name, servo=env_cfg.servo, termination=summary["termination"])
+    return rollout, metrics, env_cfg
+
+
+def cmd_eval(args) -> None:
+    rollout, metrics, env_cfg = evaluate_policy_cli(args)
+    _print_json(metrics) if args.json else print(_metrics_text(metrics))
+    if args.plots:
+        from lorm.robot.model import build_model
+        from lorm.viz.plots import write_all_plots
+
+        _, terrain = build_model(env_cfg.terrain, env_cfg.servo)
+        paths = write_all_plots(rollout, Path(args.plots), terrain_height_fn=terrain.height)
+        print(f"wrote {len(paths)} plots to {args.plots}", file=sys.stderr)
+    if args.video:
+        from lorm.robot.model import build_model
+        from lorm.viz.video import write_video
+
+        model, _ = build_model(env_cfg.terrain, env_cfg.servo)
+        write_video(model, rollout.qpos, Path(args.video), fps=1 / rollout.control_dt)
+        print(f"wrote {args.video}", file=sys.stderr)
+
+
+def cmd_policies(args) -> None:
+    from lorm.policies import shipped_policies
+
+    shipped = shipped_policies()
+    if not shipped:
+        print("no policies are shipped with this installation")
+    for name, path in shipped.items():
+        meta = json.loads(path.with_suffix(".json").read_text())
+        env = meta["env_config"]
+        print(f"{name:16s} task={env['task']} terrain={env['terrain']['name']} symmetry={env['symmetry']} "
+              f"steps={meta['train'].get('steps')}  {meta.get('description', '')}")  # fmt: skip
+
+
+def cmd_demo(args) -> None:
+    from lorm.demo import run_demo
+
+    run_demo(Path(args.out), steps=args.steps, video=not args.no_video, policy=args.policy)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lorm",
+        description="LORM: a Darwin-OP learns to walk from, then faster than, a reference gait.",
+    )
+    parser.add_argument("--version", action="version", version=f"lorm {lorm.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("info", help="robot model figures")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--servo", default="webots")
+    p.set_defaults(func=cmd_info)
+
+    p = sub.add_parser("render-pose", help="render the robot standing on a terrain to a PNG")
+    _add_terrain_args(p)
+    p.add_argument("--out", required=True)
+    p.add_argument("--x", type=float, default=0.0, help="where to stand along the terrain [m]")
+    p.add_argument("--width", type=int, default=800)
+    p.add_argument("--height", type=int, default=600)
+    p.add_argument("--servo", default="webots")
+    p.set_defaults(func=cmd_render_pose)
+
+    p = sub.add_parser("reference", help="build, evaluate or plot the reference gait")
+    p.add_argument("action", choices=("build", "eval", "plot"))
+    _add_terrain_args(p)
+    p.add_argument("--steps", type=int, default=1440)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", help="output file (build: .npz, plot: .png)")
+    p.add_argument("--plots", help="folder for plots (eval)")
+    p.add_argument("--servo", default="webots")
+    p.add_argument(
+        "--heading-feedback", action="store_true", help="steer with the engine's turn command"
+    )
+    p.set_defaults(func=cmd_reference)
+
+    def env_options(p, terrain_default=None):
+        p.add_argument("--task", choices=("fast", "track"))
+        p.add_argument(
+            "--target-speed", type=float, help="[m/s] for task track (paper: 0.313, 0.156)"
+        )
+        p.add_argument("--symmetry", choices=("none", "reference", "reference+state-action"))
+        p.add_argument("--mirror", choices=("joints", "exact"))
+        p.add_argument("--init", choices=("rsi", "fsi"))
+        p.add_argument("--noise", type=float, help="action noise std [rad]")
+        p.add_argument("--l-max", type=float, help="L_max of Eq. 20 [m]")
+        p.add_argument("--w-imitation", type=float, help="w_I of Eq. 19 (w_T = 1 - w_I)")
+        p.add_argument("--servo", choices=("webots", "pd"))
+        p.add_argument("--max-episode-steps", type=int)
+        p.add_argument("--push", type=float, nargs=2, metavar=("FX", "FY"), help="push force [N]")
+        p.add_argument(
+            "--push-fixed", action="store_true", help="push with exactly (FX, FY) instead of random"
+        )
+        p.add_argument("--terrain", default=terrain_default, help=f"terrain: {', '.join(TERRAINS)}")
+        p.add_argument("--angle", type=float, default=0.1)
+        p.add_argument("--amplitude", type=float, default=0.02)
+        p.add_argument("--terrain-seed", type=int, default=0)
+
+    p = sub.add_parser("train", help="train a LORM policy with PPO")
+    env_options(p)
+    p.add_argument("--preset", choices=("fast", "paper"))
+    p.add_argument("--config", help="YAML or TOML file with 'env' and 'train' sections")
+    p.add_argument("--total-steps", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--num-envs", type=int)
+    p.add_argument("--nthread", type=int)
+    p.add_argument("--checkpoint-every", type=int)
+    p.add_argument("--out", required=True, help="run folder")
+    p.add_argument("--resume", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("eval", help="evaluate a policy with the paper's metrics")
+    p.add_argument("policy", help="policy file, run folder or shipped name (see `lorm policies`)")
+    env_options(p)
+    p.add_argument("--steps", type=int, default=1440)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--plots", help="folder for PNG plots")
+    p.add_argument("--video", help="MP4 file")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("policies", help="list shipped policies")
+    p.set_defaults(func=cmd_policies)
+
+    p = sub.add_parser(
+        "demo", help="evaluate the shipped policy against the reference, with plots and video"
+    )
+    p.add_argument("--out", default="lorm-demo")
+    p.add_argument("--steps", type=int, default=1440)
+    p.add_argument("--policy", default="fast-plain")
+    p.add_argument("--no-video", action="store_true")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (CliError, ValueError, FileNotFoundError, FileExistsError, RuntimeError) as exc:
+        print(f"lorm: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lorm: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,154 @@
+"""The LORM environment as a standard Gymnasium env."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from lorm.envs.config import LormConfig
+from lorm.envs.core import ACT_DIM, OBS_DIM, OBSERVATION_STRUCTURE, TERMINATION_CAUSES, LormBatch
+from lorm.reference.motion import ReferenceMotion
+
+
+class LormEnv(gym.Env):
+    """Darwin-OP learning to walk from, then faster than, a reference gait (the LORM paper).
+
+    ## Description
+    A simulated ROBOTIS Darwin-OP (2.93 kg, 20 servos) walks on a terrain. Each 32 ms control step
+    the policy adds a bias to the joint targets of one recorded cycle of a traditional walking
+    engine (18 phases, 576 ms); the reward mixes imitation of that cycle with a task reward.
+
+    ## Action Space
+    ``Box(-1, 1, (12,))``: the bias δa (Eq. 18) on the controlled joints of paper Table 3, scaled
+    by ``action_scale`` (default 0.5 rad). The joint targets are a = â + δa; the other 8 joints
+    follow the reference. Targets are clipped to the joint ranges.
+
+    | idx | joint            | unit |     | idx | joint            | unit |
+    |-----|------------------|------|-----|-----|------------------|------|
+    | 0   | ShoulderR        | rad  |     | 6   | LegLowerR (knee) | rad  |
+    | 1   | ShoulderL        | rad  |     | 7   | LegLowerL        | rad  |
+    | 2   | PelvR (hip roll) | rad  |     | 8   | AnkleR (pitch)   | rad  |
+    | 3   | PelvL            | rad  |     | 9   | AnkleL           | rad  |
+    | 4   | LegUpperR (hip pitch) | rad |  | 10  | FootR (ankle roll) | rad |
+    | 5   | LegUpperL        | rad  |     | 11  | FootL            | rad  |
+
+    With ``symmetry="reference+state-action"``, actions at phases 9-17 are mirrored left/right
+    before the adder (paper Fig. 6). Gaussian noise N(0, ``action_noise_std``) rad is added to δa.
+
+    ## Observation Space
+    ``Box(-inf, inf, (71,))`` (paper "State space"), see ``observation_structure``:
+
+    | slice   | name             | meaning                                                   |
+    |---------|------------------|-----------------------------------------------------------|
+    | 0-34    | env_state        | 35-D state of Table 2, layout below                       |
+    | 35-69   | reference_state  | the same 35-D state of the reference at the current phase |
+    | 70      | phase            | phase 0-17 (0-8 with state-action symmetry: phase mod 9)  |
+
+    35-D state (lorm.robot.state): base position 0-2 (torso minus mid-ankle point in the heading
+    frame; z = height above ground) [m]; Euler roll, pitch, yaw 3-5 [rad] (yaw from +x); linear
+    velocity 6-8 [m/s] heading frame; angular velocity 9-11 [rad/s] torso frame; centre of mass
+    minus torso 12-14 [m] heading frame; 20 joint angles 15-34 [rad] in JOINT_NAMES order.
+    With state-action symmetry the joint angles (``mirror="joints"``, the paper's choice) or the
+    whole state (``mirror="exact"``) of both states are mirrored at phases 9-17.
+
+    ## Rewards
+    R = w_I R_I + w_T R_T (Eq. 19, w_I = 0.62, w_T = 0.38); see :mod:`lorm.rewards`.
+
+    | term                 | formula                                   | eq.  |
+    |----------------------|-------------------------------------------|------|
+    | reward_r_joints      | exp(-Σ w_i (q̂_i - q_i)²), w 0.05/0.09     | 25   |
+    | reward_r_com         | exp(-Σ (ĉ_j - c_j)²) [m]                   | 26   |
+    | reward_r_euler       | exp(-Σ (ô_k - o_k)²) [rad]                 | 27   |
+    | reward_imitation     | 0.6 r_joints + 0.3 r_com + 0.1 r_euler    | 24   |
+    | reward_r_velocity    | fast: 50 min(Δx, L_max); track: exp(-1e5 (Δx - v_t·0.032)²) | 20, 21 |
+    | reward_heading_penalty | -1 if abs(yaw) > 20° else 0             | 22   |
+    | reward_task          | r_velocity + heading_penalty              | 23   |
+
+    Every term is in ``info``; Δx is the torso's forward displacement in one control step [m].
+
+    ## Starting State
+    RSI (default): a uniformly random phase of the reference cycle, with its recorded joint angles,
+    joint velocities, torso pose and velocity, at the origin facing +x. FSI: phase 0.
+
+    ## Episode End
+    Terminated (Eq. 28) when the centre of mass is lower than ``com_height_limit`` (0.12 m) above
+    the ground, roll or pitch exceeds ``tilt_limit_deg`` (45°; the paper's "roll" and "yaw" are the
+    tilt axes of its y-up frame), the heading leaves ``heading_limit_deg`` (60°), or the physics
+    diverges (``info["diverged"]``). Truncated after ``max_episode_steps`` (1000). ``info
+    ["termination"]`` names the cause.
+
+    ## Arguments
+    ``gymnasium.make("lorm/DarwinOP-v0", config=LormConfig(...))`` or keyword overrides of any
+    :class:`LormConfig` field, e.g. ``gymnasium.make("lorm/DarwinOP-v0", task="track")``.
+
+    ## Version History
+    * v0: first version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / 0.032}
+    observation_structure = OBSERVATION_STRUCTURE
+
+    def __init__(
+        self,
+        config: LormConfig | None = None,
+        render_mode: str | None = None,
+        reference: ReferenceMotion | None = None,
+        **overrides: Any,
+    ):
+        config = config or LormConfig()
+        if overrides:
+            config = dataclasses.replace(config, **overrides)
+        self.config = config
+        self.sim = LormBatch(config, num_envs=1, nthread=1, reference=reference)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer = None
+
+    @property
+    def model(self):
+        return self.sim.model
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.sim.seed(np.array([0]), [seed])
+        obs = self.sim.reset(np.array([0]))[0]
+        return obs, {"phase": int(self.sim.phase[0])}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.sim.step(np.asarray(action)[None, :])
+        info = single_info(info, 0)
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, 480, 640)
+        data = self.sim.batch.get_data(0)
+        mujoco.mj_forward(self.model, data)
+        self._renderer.update_scene(data, camera="track")
+        return self._renderer.render()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def single_info(info: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+    """The info dict of simulation ``i`` with plain Python scalars."""
+    out: dict[str, Any] = {}
+    for key, value in info.items():
+        v = value[i]
+        out[key] = v.copy() if isinstance(v, np.ndarray) else v.item()
+    out["termination"] = TERMINATION_CAUSES[out["termination"]]
+    return out

@@ -1,0 +1,125 @@
+"""Policy files: export a trained checkpoint, load it by path or shipped name, and run it.
+
+A policy is two files side by side: ``NAME.zip`` (the Stable-Baselines3 PPO model) and
+``NAME.json`` (format version, observation and action sizes, the env config it was trained with,
+the observation normalisation statistics and training information). Shipped policies live in
+``lorm/data/policies``; ``lorm policies`` lists them.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
+from lorm.envs.core import ACT_DIM, OBS_DIM
+from lorm.utils import atomic_write_text
+
+FORMAT_VERSION = 1
+SHIPPED_DIR = Path(__file__).resolve().parent / "data" / "policies"
+
+
+def shipped_policies() -> dict[str, Path]:
+    """Names and paths of the policies shipped inside the package."""
+    return {p.stem: p for p in sorted(SHIPPED_DIR.glob("*.zip")) if p.with_suffix(".json").exists()}
+
+
+def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: dict) -> Path:
+    """Copy a checkpoint's model to ``out`` (.zip) and write its ``.json`` metadata beside it."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with np.load(checkpoint / "obs_norm.npz") as z:
+        norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
+    tmp = out.with_name(f".{out.name}.tmp")
+    shutil.copyfile(checkpoint / "model.zip", tmp)
+    tmp.replace(out)
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "obs_dim": OBS_DIM,
+        "act_dim": ACT_DIM,
+        "env_config": config_to_dict(env_cfg),
+        "obs_norm": norm,
+        "train": train_info,
+    }
+    atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=1, default=str))
+    return out
+
+
+class Policy:
+    """A loaded policy: ``policy(obs) -> actions`` for (N, 71) observations, deterministic."""
+
+    def __init__(self, path: Path, model, meta: dict):
+        self.path, self.model, self.meta = path, model, meta
+        norm = meta["obs_norm"]
+        self.mean = np.asarray(norm["mean"]) if norm["mean"] else None
+        self.std = np.sqrt(np.asarray(norm["var"]) + 1e-8) if norm["var"] else None
+        self.clip = norm["clip"]
+        self.env_config: LormConfig = config_from_dict(meta["env_config"])
+        self.name = path.stem
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float64)
+        if self.mean is not None:
+            x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
+        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        return action
+
+
+def resolve_policy_path(name_or_path: str | Path) -> Path:
+    path = Path(name_or_path)
+    if path.suffix != ".zip" and path.is_dir():
+        path = path / "policy.zip"
+    if path.exists():
+        return path
+    shipped = shipped_policies()
+    if str(name_or_path) in shipped:
+        return shipped[str(name_or_path)]
+    names = ", ".join(shipped) or "(none shipped)"
+    raise FileNotFoundError(
+        f"policy {str(name_or_path)!r} is neither a file nor a shipped policy; shipped policies: {names}"
+    )
+
+
+def load_policy(name_or_path: str | Path) -> Policy:
+    """Load a policy by path (``.zip``, or a run folder holding ``policy.zip``) or shipped name.
+
+    Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a corrupt file or one
+    made for another observation or action size.
+    """
+    from stable_baselines3 import PPO
+
+    path = resolve_policy_path(name_or_path)
+    meta_path = path.with_suffix(".json")
+    if not meta_path.exists():
+        raise ValueError(f"policy {path} has no metadata file {meta_path.name} beside it")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"policy metadata {meta_path} is corrupt: {exc}") from exc
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(
+            f"policy {path} has format version {meta.get('format_version')}; expected {FORMAT_VERSION}"
+        )
+    if meta.get("obs_dim") != OBS_DIM or meta.get("act_dim") != ACT_DIM:
+        raise ValueError(
+            f"policy {path} was made for observations of size {meta.get('obs_dim')} and actions of "
+            f"size {meta.get('act_dim')}; this environment has {OBS_DIM} and {ACT_DIM}"
+        )
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"policy file {path} is corrupt (not a zip archive)")
+    try:
+        model = PPO.load(path, device="cpu")
+    except Exception as exc:  # SB3 raises many kinds of errors for damaged archives
+        raise ValueError(f"policy file {path} could not be loaded: {exc}") from exc
+    obs_shape = model.observation_space.shape
+    act_shape = model.action_space.shape
+    if obs_shape != (OBS_DIM,) or act_shape != (ACT_DIM,):
+        raise ValueError(
+            f"policy {path} expects observations {obs_shape} and actions {act_shape}; this "
+            f"environment has ({OBS_DIM},) and ({ACT_DIM},)"
+        )
+    return Policy(path, model, meta)

@@ -1,0 +1,97 @@
+"""Reward of LORM (paper Eq. 19-27), as named terms and their weighted sum, vectorised over a batch.
+
+    R   = w_I R_I + w_T R_T                                         Eq. 19a (w_I + w_T = 1, Eq. 19b)
+    R_I = w_t r_joints + w_c r_com + w_o r_euler                    Eq. 24 (0.6, 0.3, 0.1)
+    r_joints = exp(-sum_i w_i (q^_i - q_i)^2)                       Eq. 25, 12 controlled joints [rad]
+    r_com    = exp(-sum_j (c^_j - c_j)^2)                           Eq. 26, centre of mass [m]
+    r_euler  = exp(-sum_k (o^_k - o_k)^2)                           Eq. 27, roll/pitch/yaw [rad]
+    R_T = r_velocity + heading_penalty                              Eq. 23
+    r_velocity = 50 min(dx, L_max)              task "fast"         Eq. 20, dx [m] per control step
+    r_velocity = exp(-1e5 (dx - v_t dt)^2)      task "track"        Eq. 21
+    heading_penalty = -1 if |yaw| > 20 deg else 0                   Eq. 22 (the paper's y-up "pitch")
+
+The state vectors compared are the 35-D states of lorm.robot.state (positions relative to the robot),
+at the same phase of the reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lorm.robot.constants import CONTROL_DT, CONTROLLED_INDEX, CONTROLLED_JOINTS
+from lorm.symmetry import STATE_LAYOUT
+
+_JOINTS = STATE_LAYOUT["joint_pos"]
+_COM = STATE_LAYOUT["com_pos"]
+_EULER = STATE_LAYOUT["euler"]
+
+
+def joint_weights(shoulder: float, leg: float) -> np.ndarray:
+    """w_it of Eq. 25 over the controlled joints: shoulders ``shoulder``, the other ten ``leg``."""
+    return np.array(
+        [shoulder if name.startswith("Shoulder") else leg for name in CONTROLLED_JOINTS]
+    )
+
+
+def imitation_terms(state: np.ndarray, ref_state: np.ndarray, shoulder_w: float, leg_w: float):
+    """(r_joints, r_com, r_euler) of Eq. 25-27 for (N, 35) states against (N, 35) references."""
+    q = state[:, _JOINTS][:, CONTROLLED_INDEX]
+    q_ref = ref_state[:, _JOINTS][:, CONTROLLED_INDEX]
+    r_joints = np.exp(-np.sum(joint_weights(shoulder_w, leg_w) * (q_ref - q) ** 2, axis=1))
+    r_com = np.exp(-np.sum((ref_state[:, _COM] - state[:, _COM]) ** 2, axis=1))
+    d_euler = ref_state[:, _EULER] - state[:, _EULER]
+    d_euler = (d_euler + np.pi) % (2 * np.pi) - np.pi  # angles differ by the short way round
+    r_euler = np.exp(-np.sum(d_euler**2, axis=1))
+    return r_joints, r_com, r_euler
+
+
+def fast_velocity_reward(forward_step: np.ndarray, l_max: float) -> np.ndarray:
+    """Eq. 20: 50 min(dx, L_max)."""
+    return 50.0 * np.minimum(forward_step, l_max)
+
+
+def track_velocity_reward(forward_step: np.ndarray, target_speed: float) -> np.ndarray:
+    """Eq. 21: exp(-1e5 (dx - x_t)^2) with x_t = v_t × 32 ms (Eq. 21b)."""
+    return np.exp(-1e5 * (forward_step - target_speed * CONTROL_DT) ** 2)
+
+
+def heading_penalty(yaw: np.ndarray, band_deg: float, magnitude: float = 1.0) -> np.ndarray:
+    """Eq. 22: -1 when the heading leaves +-band_deg, else 0."""
+    return np.where(np.abs(yaw) > np.radians(band_deg), -magnitude, 0.0)
+
+
+@dataclass
+class RewardTerms:
+    """Every term of one step, (N,) arrays; ``total`` is their weighted sum (Eq. 19)."""
+
+    r_joints: np.ndarray
+    r_com: np.ndarray
+    r_euler: np.ndarray
+    imitation: np.ndarray
+    r_velocity: np.ndarray
+    heading_penalty: np.ndarray
+    task: np.ndarray
+    total: np.ndarray
+
+    def as_dict(self) -> dict[str, np.ndarray]:
+        return {f"reward_{k}": v for k, v in self.__dict__.items()}
+
+
+def compute_rewards(state, ref_state, forward_step, config) -> RewardTerms:
+    """All reward terms for (N, 35) states reached after a step, their references at the new phase,
+    and the forward displacement dx (N,) [m] of the step."""
+    w = config.rewards
+    r_joints, r_com, r_euler = imitation_terms(state, ref_state, w.shoulder_joint, w.leg_joint)
+    imitation = w.joints * r_joints + w.com * r_com + w.euler * r_euler
+    if config.task == "fast":
+        r_velocity = fast_velocity_reward(forward_step, config.l_max)
+    else:
+        r_velocity = track_velocity_reward(forward_step, config.target_speed)
+    penalty = heading_penalty(
+        state[:, _EULER.start + 2], config.heading_penalty_deg, w.heading_penalty
+    )
+    task = r_velocity + penalty
+    total = w.imitation * imitation + w.task * task
+    return RewardTerms(r_joints, r_com, r_euler, imitation, r_velocity, penalty, task, total)

@@ -1,0 +1,69 @@
+"""The 35-D robot state of paper Table 2, computed from simulation arrays (vectorised over a batch).
+
+========  ====  ============================================================================  ======
+part      dim   meaning                                                                       unit
+========  ====  ============================================================================  ======
+base_pos  3     torso origin minus the midpoint of the two ankle points, x/y in the heading   m
+                frame (x along the torso's yaw), z = torso height above the ground under it
+euler     3     torso roll, pitch, yaw (z-y-x); yaw relative to the walking direction +x      rad
+lin_vel   3     torso linear velocity in the heading frame (x forward, y left, z up)          m/s
+ang_vel   3     torso angular velocity in torso axes (what the gyro measures)                 rad/s
+com_pos   3     whole-body centre of mass minus the torso origin, in the heading frame        m
+joint_pos 20    servo angles in the canonical joint order                                     rad
+========  ====  ============================================================================  ======
+
+Positions are relative to the robot itself, so that they mean the same in every gait cycle and in
+the reference and the environment alike, however far the robot has walked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_euler(quat: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions (w, x, y, z) -> (..., 3) roll, pitch, yaw in rad (z-y-x convention)."""
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def to_heading_frame(vec: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """Rotate world (..., 3) vectors by -yaw about z."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    out = np.empty_like(vec)
+    out[..., 0] = c * vec[..., 0] + s * vec[..., 1]
+    out[..., 1] = -s * vec[..., 0] + c * vec[..., 1]
+    out[..., 2] = vec[..., 2]
+    return out
+
+
+def robot_state(
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    joint_qpos: np.ndarray,
+    ankle_pos: np.ndarray,
+    com: np.ndarray,
+    ground_height: np.ndarray,
+) -> np.ndarray:
+    """Build (N, 35) states.
+
+    Args:
+        qpos, qvel: (N, nq), (N, nv) MuJoCo state; the free joint comes first.
+        joint_qpos: (20,) qpos addresses of the joints in canonical order.
+        ankle_pos: (N, 2, 3) world positions of the two ankle points (foot body origins).
+        com: (N, 3) world whole-body centre of mass.
+        ground_height: (N,) terrain height under the torso [m].
+    """
+    base = qpos[:, 0:3]
+    euler = quat_to_euler(qpos[:, 3:7])
+    yaw = euler[:, 2]
+    rel = base - ankle_pos.mean(axis=1)
+    base_rel = to_heading_frame(rel, yaw)
+    base_rel[:, 2] = base[:, 2] - ground_height
+    lin_vel = to_heading_frame(qvel[:, 0:3], yaw)
+    ang_vel = qvel[:, 3:6]  # free-joint angular velocity is expressed in the body frame
+    com_rel = to_heading_frame(com - base, yaw)
+    return np.concatenate([base_rel, euler, lin_vel, ang_vel, com_rel, qpos[:, joint_qpos]], axis=1)

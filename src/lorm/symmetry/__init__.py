@@ -1,0 +1,114 @@
+"""Left/right mirror maps (paper "Symmetrization of actions and states", Fig. 6; FACTS §1c).
+
+Every map is ``mirrored = x[..., perm] * sign``, derived from the joint names in
+:mod:`lorm.robot.constants`, and is its own inverse (mirror(mirror(x)) == x).
+
+The 35-D state of paper Table 2 (see :data:`STATE_LAYOUT`) has two mirrors:
+
+``joints``
+    The paper's: only the 20 joint angles are mirrored, "other dimensions remained unchanged".
+``exact``
+    The physical reflection y -> -y: the joint angles, and also the lateral components (base y,
+    velocity y, centre-of-mass y), roll and yaw, and the angular velocities about x and z.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lorm.robot.constants import (
+    CONTROLLED_JOINTS,
+    JOINT_INDEX,
+    JOINT_MIRROR_PERM,
+    JOINT_MIRROR_SIGN,
+    NUM_JOINTS,
+)
+
+# Layout of the 35-D state (paper Table 2): name -> slice.
+STATE_LAYOUT: dict[str, slice] = {
+    "base_pos": slice(0, 3),
+    "euler": slice(3, 6),
+    "lin_vel": slice(6, 9),
+    "ang_vel": slice(9, 12),
+    "com_pos": slice(12, 15),
+    "joint_pos": slice(15, 15 + NUM_JOINTS),
+}
+STATE_DIM = 15 + NUM_JOINTS
+MIRROR_MODES = ("joints", "exact")
+
+
+def _controlled_mirror() -> tuple[np.ndarray, np.ndarray]:
+    """Mirror of the 12-D action: the controlled joints are closed under left/right swaps."""
+    names = list(CONTROLLED_JOINTS)
+    perm = np.empty(len(names), dtype=np.int64)
+    sign = np.empty(len(names))
+    for i, name in enumerate(names):
+        j = JOINT_INDEX[name]
+        partner = JOINT_MIRROR_PERM[j]
+        perm[i] = names.index(_joint_name(partner))
+        sign[i] = JOINT_MIRROR_SIGN[j]
+    return perm, sign
+
+
+def _joint_name(index: int) -> str:
+    return next(n for n, i in JOINT_INDEX.items() if i == index)
+
+
+ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN = _controlled_mirror()
+
+
+def _state_mirror(mode: str) -> tuple[np.ndarray, np.ndarray]:
+    perm = np.arange(STATE_DIM)
+    sign = np.ones(STATE_DIM)
+    joints = STATE_LAYOUT["joint_pos"]
+    perm[joints] = joints.start + JOINT_MIRROR_PERM
+    sign[joints] = JOINT_MIRROR_SIGN
+    if mode == "exact":
+        lay = STATE_LAYOUT
+        for idx in (
+            lay["base_pos"].start + 1,  # y
+            lay["euler"].start + 0,  # roll
+            lay["euler"].start + 2,  # yaw
+            lay["lin_vel"].start + 1,  # v_y
+            lay["ang_vel"].start + 0,  # omega_x
+            lay["ang_vel"].start + 2,  # omega_z
+            lay["com_pos"].start + 1,  # com y
+        ):
+            sign[idx] = -1.0
+    elif mode != "joints":
+        raise ValueError(f"unknown mirror mode {mode!r}; valid choices: {', '.join(MIRROR_MODES)}")
+    return perm, sign
+
+
+STATE_MIRRORS: dict[str, tuple[np.ndarray, np.ndarray]] = {
+    m: _state_mirror(m) for m in MIRROR_MODES
+}
+
+
+def mirror_joints(q: np.ndarray) -> np.ndarray:
+    """Mirror 20-D joint vectors (last axis), FACTS §1c."""
+    return q[..., JOINT_MIRROR_PERM] * JOINT_MIRROR_SIGN
+
+
+def mirror_action(a: np.ndarray) -> np.ndarray:
+    """Mirror 12-D actions over the controlled joints (paper Table 3)."""
+    return a[..., ACTION_MIRROR_PERM] * ACTION_MIRROR_SIGN
+
+
+def mirror_state(s: np.ndarray, mode: str = "exact") -> np.ndarray:
+    """Mirror 35-D states (last axis); ``mode`` is ``joints`` (the paper's) or ``exact``."""
+    if mode not in STATE_MIRRORS:
+        raise ValueError(f"unknown mirror mode {mode!r}; valid choices: {', '.join(MIRROR_MODES)}")
+    perm, sign = STATE_MIRRORS[mode]
+    return s[..., perm] * sign
+
+
+def mirror_free_joint(qpos7: np.ndarray, qvel6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Reflect a free joint's pose and velocity in the plane y = 0.
+
+    Position (x, y, z) -> (x, -y, z); quaternion (w, x, y, z) -> (w, -x, y, -z); world linear
+    velocity v_y -> -v_y; body angular velocity (wx, wy, wz) -> (-wx, wy, -wz).
+    """
+    p = qpos7 * np.array([1, -1, 1, 1, -1, 1, -1])
+    v = qvel6 * np.array([1, -1, 1, -1, 1, -1])
+    return p, v

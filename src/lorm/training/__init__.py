@@ -1,0 +1,18 @@
+"""PPO training of LORM policies with Stable-Baselines3 (paper "Proximal policy gradient", Table 1).
+
+A run folder holds everything needed to continue or reproduce a run::
+
+    RUN/config.json          the resolved env + training config, command line, versions
+    RUN/checkpoints/N/       model.zip + obs_norm.npz at N env steps, written then renamed
+    RUN/latest.json          which checkpoint is the newest (replaced atomically)
+    RUN/tb/                  TensorBoard logs: reward/<term>, episode length, forward speed
+    RUN/policy.zip + .json   the final exported policy (see lorm.policies)
+
+``--resume`` continues from ``latest.json``; a run killed at any moment (even by kill -9) loses at
+most one checkpoint interval and never leaves a half-written checkpoint in use.
+"""
+
+from lorm.training.presets import PRESETS, TrainConfig, get_preset
+from lorm.training.train import train
+
+__all__ = ["PRESETS", "TrainConfig", "get_preset", "train"]

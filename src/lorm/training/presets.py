@@ -1,0 +1,86 @@
+"""Training configurations. ``paper`` is Table 1 exactly; ``fast`` is ours, chosen for wall-clock speed
+on a 2-core CPU (measurements in docs/RESULTS.md "Training speed")."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Every training option and its default (the ``fast`` preset's values)."""
+
+    preset: str = "fast"
+    total_steps: int = 3_000_000  # env steps (control steps summed over all envs)
+    num_envs: int = 32  # simulations in the batched env
+    nthread: int = 2  # MuJoCo threads stepping them
+    n_steps: int = 128  # steps per env between updates (num_envs × n_steps samples per update)
+    batch_size: int = 1024  # minibatch size
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    clip_range: float = 0.2
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    net_arch: tuple[int, ...] = (128, 128)  # hidden layers of the policy and value networks
+    activation: str = "tanh"
+    log_std_init: float = -1.0  # initial log std of the Gaussian policy (std 0.37 × action_scale)
+    normalize_obs: bool = True  # running mean/std normalisation, saved with every checkpoint
+    checkpoint_every: int = 200_000  # env steps between checkpoints
+    seed: int = 0
+    torch_threads: int = 1  # 2 torch threads fought the physics threads (issue 6 measurements)
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "total_steps",
+            "num_envs",
+            "nthread",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "checkpoint_every",
+            "torch_threads",
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"training option {name} must be an integer >= 1; got {value!r}")
+        if (self.num_envs * self.n_steps) % self.batch_size:
+            raise ValueError(
+                f"num_envs × n_steps ({self.num_envs * self.n_steps}) must be a multiple of "
+                f"batch_size ({self.batch_size})"
+            )
+        if not 0 < self.learning_rate < 1:
+            raise ValueError(f"learning_rate must be in (0, 1); got {self.learning_rate}")
+        if self.activation not in ("tanh", "relu", "elu"):
+            raise ValueError(f"activation must be tanh, relu or elu; got {self.activation!r}")
+
+
+PRESETS: dict[str, TrainConfig] = {
+    "fast": TrainConfig(),
+    # Table 1: 2048 steps per update in total, clip 0.1, 10 epochs, step size 1e-4, minibatch 64,
+    # gamma 0.99, lambda 0.95; Fig. 3: two hidden layers (OpenAI Baselines' default 64 units, tanh).
+    "paper": TrainConfig(
+        preset="paper",
+        num_envs=16,
+        n_steps=128,
+        batch_size=64,
+        n_epochs=10,
+        learning_rate=1e-4,
+        clip_range=0.1,
+        gamma=0.99,
+        gae_lambda=0.95,
+        net_arch=(64, 64),
+        activation="tanh",
+        log_std_init=0.0,
+        normalize_obs=True,
+    ),  # fmt: skip
+}
+
+
+def get_preset(name: str, **overrides) -> TrainConfig:
+    if name not in PRESETS:
+        raise ValueError(f"unknown training preset {name!r}; valid choices: {', '.join(PRESETS)}")
+    return dataclasses.replace(PRESETS[name], **overrides)

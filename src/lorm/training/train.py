@@ -1,0 +1,252 @@
+"""``lorm train``: PPO on the batched LORM env, with a complete, resumable run folder."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from lorm.envs.config import LormConfig, config_to_dict
+from lorm.policies import export_policy
+from lorm.training.presets import TrainConfig
+from lorm.utils import atomic_write_text, environment_versions
+
+
+def _activation(name: str):
+    import torch.nn as nn
+
+    return {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}[name]
+
+
+def make_vec_env(env_cfg: LormConfig, cfg: TrainConfig):
+    """The batched env, wrapped in observation normalisation when asked."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from lorm.vec import LormVecEnv
+
+    venv = LormVecEnv(env_cfg, num_envs=cfg.num_envs, nthread=cfg.nthread, stagger=True)
+    venv.seed(cfg.seed)
+    venv = VecMonitor(venv)
+    if cfg.normalize_obs:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=10.0, gamma=cfg.gamma)
+    return venv
+
+
+def _save_checkpoint(run_dir: Path, model, venv, steps: int) -> Path:
+    """Write checkpoints/<steps>/ in a temporary folder, rename it, then point latest.json at it."""
+    ckpt_root = run_dir / "checkpoints"
+    final = ckpt_root / f"{steps:012d}"
+    tmp = ckpt_root / f".tmp-{steps:012d}-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    model.save(tmp / "model.zip")
+    _save_obs_norm(venv, tmp / "obs_norm.npz")
+    shutil.rmtree(final, ignore_errors=True)
+    os.replace(tmp, final)
+    atomic_write_text(run_dir / "latest.json", json.dumps({"steps": steps, "path": final.name}))
+    # Keep the newest three checkpoints.
+    for old in sorted(p for p in ckpt_root.iterdir() if p.name.isdigit())[:-3]:
+        shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def _save_obs_norm(venv, path: Path) -> None:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if isinstance(venv, VecNormalize):
+        rms = venv.obs_rms
+        np.savez(
+            path,
+            mean=rms.mean,
+            var=rms.var,
+            count=np.array(rms.count),
+            clip=np.array(venv.clip_obs),
+        )
+    else:
+        np.savez(
+            path, mean=np.zeros(0), var=np.zeros(0), count=np.array(0.0), clip=np.array(np.inf)
+        )
+
+
+def _load_obs_norm(venv, path: Path) -> None:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if isinstance(venv, VecNormalize):
+        with np.load(path) as z:
+            venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = (
+                z["mean"],
+                z["var"],
+                float(z["count"]),
+            )
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
+    pointer = run_dir / "latest.json"
+    if not pointer.exists():
+        return None
+    info = json.loads(pointer.read_text())
+    path = run_dir / "checkpoints" / info["path"]
+    if not (path / "model.zip").exists():
+        raise ValueError(
+            f"{pointer} points at {path}, which has no model.zip; the run folder is damaged"
+        )
+    return int(info["steps"]), path
+
+
+class ProgressCallback(BaseCallback):
+    """Progress bar, reward terms and forward speed to TensorBoard, periodic checkpoints."""
+
+    def __init__(self, run_dir, venv, cfg, start_steps, quiet, eval_hook):
+        super().__init__()
+        self.run_dir, self.venv, self.cfg = run_dir, venv, cfg
+        self.next_ckpt = start_steps + cfg.checkpoint_every
+        self.quiet, self.eval_hook = quiet, eval_hook
+        self.term_sums: dict[str, float] = {}
+        self.term_count = 0
+        self.ep_speeds: list[float] = []
+        self.ep_start_x = np.zeros(cfg.num_envs)
+        self.bar = None
+        self.t0 = time.time()
+        self.start_steps = start_steps
+
+    def _on_training_start(self) -> None:
+        if not self.quiet:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=self.cfg.total_steps,
+                initial=self.start_steps,
+                unit="step",
+                dynamic_ncols=True,
+                file=sys.stderr,
+            )
+
+    def _on_step(self) -> bool:
+        infos = self.locals["infos"]
+        dones = self.locals["dones"]
+        for key in infos[0]:
+            if key.startswith("reward_"):
+                self.term_sums[key] = self.term_sums.get(key, 0.0) + sum(i[key] for i in infos)
+        self.term_count += len(infos)
+        for i, info in enumerate(infos):
+            if dones[i] and "episode" in info:
+                self.ep_speeds.append(
+                    (info["x_position"] - self.ep_start_x[i]) / (info["episode"]["l"] * 0.032)
+                )
+            if dones[i]:
+                self.ep_start_x[i] = 0.0  # every episode starts at x = 0
+        if self.bar is not None:
+            self.bar.update(len(infos))
+        if self.num_timesteps >= self.next_ckpt:
+            _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
+            self.next_ckpt += self.cfg.checkpoint_every
+            if self.eval_hook is not None:
+                self.eval_hook(self.run_dir, self.num_timesteps)
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.term_count:
+            for key, total in self.term_sums.items():
+                self.logger.record(f"reward/{key.removeprefix('reward_')}", total / self.term_count)
+        self.term_sums, self.term_count = {}, 0
+        if self.ep_speeds:
+            self.logger.record("rollout/forward_speed_mps", float(np.mean(self.ep_speeds[-100:])))
+        elapsed = time.time() - self.t0
+        sps = (self.num_timesteps - self.start_steps) / max(elapsed, 1e-9)
+        self.logger.record("time/samples_per_s", sps)
+        if self.bar is not None:
+            buf = self.model.ep_info_buffer
+            rew = np.mean([e["r"] for e in buf]) if buf else float("nan")
+            length = np.mean([e["l"] for e in buf]) if buf else float("nan")
+            speed = np.mean(self.ep_speeds[-100:]) if self.ep_speeds else float("nan")
+            self.bar.set_postfix_str(
+                f"{sps:,.0f} steps/s  ep_rew {rew:.1f}  ep_len {length:.0f}  speed {speed:.3f} m/s"
+            )
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def train(
+    env_cfg: LormConfig,
+    cfg: TrainConfig,
+    run_dir: Path | str,
+    resume: bool = False,
+    quiet: bool = False,
+    eval_hook=None,
+    command: list[str] | None = None,
+) -> Path:
+    """Train a policy; returns the path of the exported policy (RUN/policy.zip).
+
+    ``eval_hook(run_dir, steps)``, if given, runs after every checkpoint (used by the benchmarks).
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    run_dir = Path(run_dir)
+    torch.set_num_threads(cfg.torch_threads)
+    set_random_seed(cfg.seed)
+    config_record = {
+        "env": config_to_dict(env_cfg),
+        "train": asdict(cfg),
+        "command": command or sys.argv,
+        "versions": environment_versions(),
+    }
+    existing = latest_checkpoint(run_dir) if resume else None
+    if resume and existing is None:
+        raise FileNotFoundError(f"--resume: no checkpoint in {run_dir} (no latest.json)")
+    if not resume and (run_dir / "latest.json").exists():
+        raise FileExistsError(
+            f"{run_dir} already holds a run; pass --resume to continue it or choose another --out"
+        )
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if existing is not None:
+        saved = json.loads((run_dir / "config.json").read_text())
+        if saved["env"] != json.loads(json.dumps(config_record["env"])):
+            raise ValueError(
+                f"--resume: the env config differs from the one saved in {run_dir / 'config.json'}"
+            )
+    else:
+        atomic_write_text(run_dir / "config.json", json.dumps(config_record, indent=2, default=str))
+
+    venv = make_vec_env(env_cfg, cfg)
+    start_steps = 0
+    if existing is not None:
+        start_steps, ckpt = existing
+        _load_obs_norm(venv, ckpt / "obs_norm.npz")
+        model = PPO.load(
+            ckpt / "model.zip", env=venv, device="cpu", tensorboard_log=str(run_dir / "tb")
+        )
+    else:
+        model = PPO(
+            "MlpPolicy", venv,
+            n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+            learning_rate=cfg.learning_rate, clip_range=cfg.clip_range, gamma=cfg.gamma,
+            gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, max_grad_norm=cfg.max_grad_norm,
+            policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": _activation(cfg.activation),
+                           "log_std_init": cfg.log_std_init},
+            tensorboard_log=str(run_dir / "tb"), seed=cfg.seed, device="cpu", verbose=0,
+        )  # fmt: skip
+    remaining = cfg.total_steps - start_steps
+    if remaining > 0:
+        callback = ProgressCallback(run_dir, venv, cfg, start_steps, quiet, eval_hook)
+        model.learn(
+            total_timesteps=remaining,
+            callback=callback,
+            reset_num_timesteps=existing is None,
+            tb_log_name="ppo",
+        )
+        _save_checkpoint(run_dir, model, venv, model.num_timesteps)
+    steps, ckpt = latest_checkpoint(run_dir)
+    return export_policy(
+        ckpt, run_dir / "policy.zip", env_cfg, train_info={"steps": steps, **asdict(cfg)}
+    )
