@@ -217,7 +217,7 @@ def cmd_eval(args) -> None:
         from lorm.viz.plots import write_all_plots
 
         _, terrain = build_model(env_cfg.terrain, env_cfg.servo)
-        paths = write_all_plots(rollout, Path(args.plots), terrain_height_fn=terrain.height)
+        paths = write_all_plots(rollout, Path(args.plots), terrain_height_fn=terrain.profile)
         print(f"wrote {len(paths)} plots to {args.plots}", file=sys.stderr)
     if args.video:
         from lorm.robot.model import build_model

@@ -179,7 +179,8 @@ class LormBatch:
             raise ValueError(
                 f"actions contain NaN or inf (simulations {bad.tolist()}); the policy is broken"
             )
-        self.ctrl[:] = self.joint_targets(actions)
+        targets = self.joint_targets(actions)
+        self.ctrl[:] = targets
         self._update_pushes()
         push_now = self.push.copy()
         start_time = self.time.copy()
@@ -188,8 +189,10 @@ class LormBatch:
             self.batch.step(nstep=self.config.substeps, stage=mujoco.mjtStage.mjSTAGE_POS)
         except mujoco.batch.SimulationError as err:
             diverged[np.asarray(err.ids, dtype=np.int64)] = True
-        # MuJoCo resets a simulation whose accelerations blow up (time goes back to 0).
+        # MuJoCo resets a simulation whose accelerations blow up (time goes back to 0). The reset also
+        # zeroes ctrl, which catches a blow-up in an episode's first step, where time starts at 0.
         diverged |= self.time < start_time + 0.5 * self.config.substeps * self.model.opt.timestep
+        diverged |= np.any(self.ctrl != targets, axis=1)
         diverged |= ~np.all(np.isfinite(self.qpos), axis=1)
         diverged |= np.any(np.abs(self.qvel) > MAX_JOINT_SPEED, axis=1)
 

@@ -21,6 +21,8 @@ import dataclasses
 import json
 import os
 import tempfile
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -113,7 +115,7 @@ def load_reference(
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["metadata"]))
             ref = ReferenceMotion(z["states"], z["actions"], z["qpos"], z["qvel"], meta)
-    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
         raise ValueError(f"reference motion file {path} is corrupt or incomplete: {exc}") from exc
     if meta.get("format_version") != FORMAT_VERSION:
         raise ValueError(

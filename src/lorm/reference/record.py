@@ -79,6 +79,9 @@ class EngineWalker:
 
     def state(self) -> np.ndarray:
         d = self.data
+        # After mj_step, xpos and subtree_com describe the state before the last substep.
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
         ground = self.terrain.height(d.qpos[0:1], d.qpos[1:2])
         return robot_state(
             d.qpos[None], d.qvel[None], self.index.joint_qpos, d.xpos[self.index.feet][None],

@@ -35,15 +35,24 @@ def joint_weights(shoulder: float, leg: float) -> np.ndarray:
     )
 
 
+def _row_sum(x: np.ndarray) -> np.ndarray:
+    """Sum over axis 1 in a fixed order. np.sum's SIMD pairwise sum depends on the memory
+    alignment of the array, so a batch row and a single env could differ in the last bit."""
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        out += x[:, j]
+    return out
+
+
 def imitation_terms(state: np.ndarray, ref_state: np.ndarray, shoulder_w: float, leg_w: float):
     """(r_joints, r_com, r_euler) of Eq. 25-27 for (N, 35) states against (N, 35) references."""
     q = state[:, _JOINTS][:, CONTROLLED_INDEX]
     q_ref = ref_state[:, _JOINTS][:, CONTROLLED_INDEX]
-    r_joints = np.exp(-np.sum(joint_weights(shoulder_w, leg_w) * (q_ref - q) ** 2, axis=1))
-    r_com = np.exp(-np.sum((ref_state[:, _COM] - state[:, _COM]) ** 2, axis=1))
+    r_joints = np.exp(-_row_sum(joint_weights(shoulder_w, leg_w) * (q_ref - q) ** 2))
+    r_com = np.exp(-_row_sum((ref_state[:, _COM] - state[:, _COM]) ** 2))
     d_euler = ref_state[:, _EULER] - state[:, _EULER]
     d_euler = (d_euler + np.pi) % (2 * np.pi) - np.pi  # angles differ by the short way round
-    r_euler = np.exp(-np.sum(d_euler**2, axis=1))
+    r_euler = np.exp(-_row_sum(d_euler**2))
     return r_joints, r_com, r_euler
 
 

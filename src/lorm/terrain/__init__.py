@@ -61,6 +61,11 @@ class Terrain:
     asset_xml: str = ""
     hfield_data: np.ndarray | None = field(default=None, repr=False)  # (nrow, ncol) in [0, 1]
 
+    def profile(self, x: np.ndarray) -> np.ndarray:
+        """Ground height along the centre line y = 0 [m]."""
+        x = np.asarray(x, dtype=float)
+        return self.height(x, np.zeros_like(x))
+
 
 # Terrain geoms collide with the robot only (contype/conaffinity, see robot/model.py).
 _GEOM = 'contype="1" conaffinity="2" condim="3" friction="1 0.005 0.0001"'

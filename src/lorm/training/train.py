@@ -15,6 +15,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from lorm.envs.config import LormConfig, config_to_dict
 from lorm.policies import export_policy
+from lorm.robot.constants import CONTROL_DT
 from lorm.training.presets import TrainConfig
 from lorm.utils import atomic_write_text, environment_versions
 
@@ -111,10 +112,17 @@ class ProgressCallback(BaseCallback):
         self.term_sums: dict[str, float] = {}
         self.term_count = 0
         self.ep_speeds: list[float] = []
-        self.ep_start_x = np.zeros(cfg.num_envs)
         self.bar = None
         self.t0 = time.time()
         self.start_steps = start_steps
+        # Wall-clock split [s]: rollout collection (env + policy inference), PPO update, eval hook.
+        self.timing = {"rollout": 0.0, "update": 0.0, "eval": 0.0}
+        self._mark = time.perf_counter()
+
+    def _on_rollout_start(self) -> None:
+        now = time.perf_counter()
+        self.timing["update"] += now - self._mark
+        self._mark = now
 
     def _on_training_start(self) -> None:
         if not self.quiet:
@@ -135,23 +143,28 @@ class ProgressCallback(BaseCallback):
             if key.startswith("reward_"):
                 self.term_sums[key] = self.term_sums.get(key, 0.0) + sum(i[key] for i in infos)
         self.term_count += len(infos)
-        for i, info in enumerate(infos):
-            if dones[i] and "episode" in info:
-                self.ep_speeds.append(
-                    (info["x_position"] - self.ep_start_x[i]) / (info["episode"]["l"] * 0.032)
-                )
-            if dones[i]:
-                self.ep_start_x[i] = 0.0  # every episode starts at x = 0
+        for done, info in zip(dones, infos, strict=True):
+            if done and "episode" in info:  # every episode starts at x = 0
+                self.ep_speeds.append(info["x_position"] / (info["episode"]["l"] * CONTROL_DT))
         if self.bar is not None:
             self.bar.update(len(infos))
         if self.num_timesteps >= self.next_ckpt:
             _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
             self.next_ckpt += self.cfg.checkpoint_every
             if self.eval_hook is not None:
-                self.eval_hook(self.run_dir, self.num_timesteps)
+                start = time.perf_counter()
+                keep_going = self.eval_hook(self.run_dir, self.num_timesteps)
+                spent = time.perf_counter() - start
+                self.timing["eval"] += spent
+                self._mark += spent  # evaluation is neither rollout nor update time
+                if keep_going is False:
+                    return False
         return True
 
     def _on_rollout_end(self) -> None:
+        now = time.perf_counter()
+        self.timing["rollout"] += now - self._mark
+        self._mark = now
         if self.term_count:
             for key, total in self.term_sums.items():
                 self.logger.record(f"reward/{key.removeprefix('reward_')}", total / self.term_count)
@@ -183,10 +196,13 @@ def train(
     quiet: bool = False,
     eval_hook=None,
     command: list[str] | None = None,
+    stats: dict | None = None,
 ) -> Path:
     """Train a policy; returns the path of the exported policy (RUN/policy.zip).
 
-    ``eval_hook(run_dir, steps)``, if given, runs after every checkpoint (used by the benchmarks).
+    ``eval_hook(run_dir, steps)``, if given, runs after every checkpoint (used by the benchmarks);
+    returning False stops training. ``stats``, if given, receives the wall-clock split [s]:
+    ``rollout`` (of which ``env_step``), ``update``, ``eval`` and the env steps done.
     """
     import torch
     from stable_baselines3 import PPO
@@ -246,6 +262,9 @@ def train(
             tb_log_name="ppo",
         )
         _save_checkpoint(run_dir, model, venv, model.num_timesteps)
+        if stats is not None:
+            stats.update(callback.timing, env_step=venv.unwrapped.step_seconds)
+            stats["steps"] = model.num_timesteps - start_steps
     steps, ckpt = latest_checkpoint(run_dir)
     return export_policy(
         ckpt, run_dir / "policy.zip", env_cfg, train_info={"steps": steps, **asdict(cfg)}

@@ -9,6 +9,7 @@ them as falls. Simulation i with seed s behaves exactly like ``LormEnv`` reset w
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -41,11 +42,12 @@ class LormVecEnv(VecEnv):
         self.sim = LormBatch(self.config, num_envs=num_envs, nthread=nthread, reference=reference)
         obs_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
         act_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+        self.render_mode = None  # SB3 reads it; rendering goes through lorm.viz
         super().__init__(num_envs, obs_space, act_space)
         self.stagger = stagger
+        self.step_seconds = 0.0  # wall-clock spent in step_wait (simulation + env logic)
         self._actions = np.zeros((num_envs, ACT_DIM))
         self._seeds: list[int | None] = [None] * num_envs
-        self.render_mode = None
 
     def reset(self) -> np.ndarray:
         ids = np.arange(self.num_envs)
@@ -70,6 +72,7 @@ class LormVecEnv(VecEnv):
         self._actions = np.asarray(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
+        start = time.perf_counter()
         obs, reward, terminated, truncated, info = self.sim.step(self._actions)
         done = terminated | truncated
         infos = [single_info(info, i) for i in range(self.num_envs)]
@@ -79,6 +82,7 @@ class LormVecEnv(VecEnv):
                 infos[i]["terminal_observation"] = obs[i].copy()
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i])
             obs[ids] = self.sim.reset(ids)
+        self.step_seconds += time.perf_counter() - start
         return obs, reward.astype(np.float32), done, infos
 
     def close(self) -> None:

@@ -1,0 +1,150 @@
+"""How long `lorm train --preset fast` takes, from scratch, to a policy that walks fast on plain ground.
+
+Trains the fast preset (task fast, plain, action noise 0.01, seeded) and, at every checkpoint,
+evaluates the policy with the project's own evaluation (`lorm eval`: 1440 control steps on plain,
+deterministic, no noise). Reports the training wall-clock and env steps at which a policy first walks
+>= 0.3 m/s and >= 0.488 m/s for 1440 steps without falling, the overall samples/s, and the split of
+training time between simulation (env step), policy inference (the rest of rollout collection) and
+the PPO update. Evaluation time is measured separately and not counted as training time.
+
+    python bench/time_to_speed.py                    # one seed, stops by itself within 20 minutes
+    python bench/time_to_speed.py --seeds 3          # median and spread over seeds 0, 1, 2
+    python bench/time_to_speed.py --preset paper     # the Table 1 settings
+
+The last line printed is one JSON object with the keys time_to_0_3_s, time_to_0_488_s (null where
+not reached), steps_to_0_488, samples_per_s (medians over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from lorm.envs.config import LormConfig
+from lorm.evaluation.metrics import compute_metrics
+from lorm.evaluation.runner import run_episode
+from lorm.policies import export_policy, load_policy
+from lorm.training import get_preset, train
+from lorm.training.train import latest_checkpoint
+
+THRESHOLDS = (0.3, 0.488)  # [m/s] the second is the paper's fast walk (Table 4)
+
+
+def run_seed(seed: int, preset: str, budget_s: float, checkpoint_every: int, out: Path) -> dict:
+    env_cfg = LormConfig(task="fast", action_noise_std=0.01)
+    cfg = get_preset(preset, seed=seed, total_steps=50_000_000, checkpoint_every=checkpoint_every)
+    eval_cfg = dataclasses.replace(env_cfg, action_noise_std=0.0)
+    reached: dict[float, tuple[float, int] | None] = dict.fromkeys(THRESHOLDS)
+    start = time.perf_counter()
+    eval_seconds = [0.0]
+    history = []
+
+    def hook(run_dir: Path, steps: int) -> bool:
+        t_eval = time.perf_counter()
+        train_wall = t_eval - start - eval_seconds[0]
+        _, ckpt = latest_checkpoint(run_dir)
+        path = export_policy(ckpt, run_dir / "eval.zip", env_cfg, {"steps": steps})
+        rollout, _ = run_episode(load_policy(path), eval_cfg, steps=1440, seed=0)
+        m = compute_metrics(rollout)
+        speed = m["mean_speed_mps"] if not m["fell"] else 0.0
+        history.append(
+            {
+                "steps": steps,
+                "train_s": round(train_wall, 1),
+                "speed": m["mean_speed_mps"],
+                "fell": m["fell"],
+            }
+        )
+        print(f"  seed {seed}: {steps:>9,d} steps {train_wall:7.0f} s  speed {m['mean_speed_mps']:.3f} m/s"
+              f"  fell {m['fell']}  dev {m['relative_deviation']}", file=sys.stderr, flush=True)  # fmt: skip
+        for v in THRESHOLDS:
+            if reached[v] is None and speed >= v:
+                reached[v] = (train_wall, steps)
+        eval_seconds[0] += time.perf_counter() - t_eval
+        done = reached[THRESHOLDS[-1]] is not None
+        return not done and train_wall < budget_s
+
+    stats: dict = {}
+    train(env_cfg, cfg, out / f"seed{seed}", quiet=True, eval_hook=hook, stats=stats)
+    train_wall = time.perf_counter() - start - eval_seconds[0]
+    env_s = stats["env_step"]
+    return {
+        "seed": seed,
+        "time_to_0_3_s": reached[0.3][0] if reached[0.3] else None,
+        "steps_to_0_3": reached[0.3][1] if reached[0.3] else None,
+        "time_to_0_488_s": reached[0.488][0] if reached[0.488] else None,
+        "steps_to_0_488": reached[0.488][1] if reached[0.488] else None,
+        "train_wall_s": train_wall,
+        "eval_s": eval_seconds[0],
+        "steps": stats["steps"],
+        "samples_per_s": stats["steps"] / train_wall,
+        "split_s": {
+            "simulation": env_s,
+            "policy_inference": stats["rollout"] - env_s,
+            "ppo_update": stats["update"],
+        },
+        "history": history,
+    }
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return statistics.median(values) if values else None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--preset", default="fast", choices=("fast", "paper"))
+    parser.add_argument("--budget-minutes", type=float, default=18.0, help="training time per seed")
+    parser.add_argument("--checkpoint-every", type=int, default=200_000)
+    parser.add_argument("--out", help="keep the run folders here (default: a temporary folder)")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(args.out) if args.out else Path(tmp)
+        results = [
+            run_seed(s, args.preset, 60 * args.budget_minutes, args.checkpoint_every, out)
+            for s in range(args.seeds)
+        ]
+    print(
+        f"\npreset {args.preset}, {args.seeds} seed(s), budget {args.budget_minutes} min of training per seed"
+    )
+    print(
+        f"{'seed':>4} {'to 0.3 m/s':>12} {'to 0.488 m/s':>13} {'steps to 0.488':>15} {'samples/s':>10}  split sim / inference / update"
+    )
+    for r in results:
+        s = r["split_s"]
+        total = sum(s.values())
+
+        def fmt(v):
+            return f"{v:.0f} s" if v is not None else "not reached"
+
+        print(f"{r['seed']:>4} {fmt(r['time_to_0_3_s']):>12} {fmt(r['time_to_0_488_s']):>13} "
+              f"{r['steps_to_0_488'] or '-':>15} {r['samples_per_s']:>10,.0f}  "
+              f"{100 * s['simulation'] / total:.0f} % / {100 * s['policy_inference'] / total:.0f} % / {100 * s['ppo_update'] / total:.0f} %")  # fmt: skip
+    t488 = [r["time_to_0_488_s"] for r in results]
+    if args.seeds > 1:
+        reached = [v for v in t488 if v is not None]
+        spread = f"{min(reached):.0f}-{max(reached):.0f} s" if reached else "-"
+        print(
+            f"median time to 0.488 m/s: {_median(t488)} s (reached by {len(reached)}/{len(t488)} seeds, range {spread})"
+        )
+    print(json.dumps({
+        "time_to_0_3_s": _median([r["time_to_0_3_s"] for r in results]),
+        "time_to_0_488_s": _median(t488) if all(v is not None for v in t488) else None,
+        "steps_to_0_488": _median([r["steps_to_0_488"] for r in results]) if all(v is not None for v in t488) else None,
+        "samples_per_s": _median([r["samples_per_s"] for r in results]),
+        "seeds": [{k: v for k, v in r.items() if k != "history"} for r in results],
+    }))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""``lorm demo``: the shipped fast-walking policy against the reference gait, side by side.
+
+Evaluates the reference gait (the traditional engine, open loop) and the shipped policy on plain
+ground for 1440 control steps (46 s), prints the paper's metrics side by side with the speed-up,
+and writes the plots (paper Figs. 13, 14, 20) and an MP4 of both into one output folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from lorm.evaluation.metrics import compute_metrics, format_table
+from lorm.evaluation.runner import run_episode
+from lorm.policies import load_policy, shipped_policies
+from lorm.reference.record import evaluate_engine
+from lorm.robot.model import build_model
+from lorm.terrain import TerrainConfig
+from lorm.utils import atomic_write_text
+
+
+def run_demo(out: Path, steps: int = 1440, video: bool = True, policy: str = "fast-plain") -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    have_policy = policy in shipped_policies() or Path(policy).exists()
+    stages = 2 * steps if have_policy else steps
+    results: dict[str, dict] = {}
+    rollouts = {}
+    with tqdm(
+        total=stages, desc="walking", unit="step", file=sys.stderr, dynamic_ncols=True
+    ) as bar:
+        bar.set_description("reference gait")
+        rollouts["reference"] = evaluate_engine(
+            TerrainConfig("plain"), steps=steps, progress=lambda k: bar.update(1)
+        )
+        bar.update(steps - bar.n)  # a fall ends the episode early
+        results["reference"] = compute_metrics(rollouts["reference"])
+        if have_policy:
+            pol = load_policy(policy)
+            bar.set_description(f"policy {pol.name}")
+            env_cfg = dataclasses.replace(pol.env_config, action_noise_std=0.0)
+            rollout, _ = run_episode(
+                pol, env_cfg, steps=steps, seed=0, label=pol.name, progress=lambda k: bar.update(1)
+            )
+            rollouts[pol.name] = rollout
+            results[pol.name] = compute_metrics(rollout)
+    print()
+    print(format_table(results))
+    if not have_policy:
+        print(
+            f"\n(no policy {policy!r} is shipped with this installation; showing the reference gait only)"
+        )
+
+    from lorm.viz.plots import write_all_plots
+
+    model, terrain = build_model(TerrainConfig("plain"))
+    written = []
+    for name, rollout in rollouts.items():
+        written += write_all_plots(
+            rollout, out, terrain_height_fn=terrain.profile, prefix=f"{name}_"
+        )
+    if video:
+        from lorm.viz.video import write_video
+
+        for name, rollout in tqdm(
+            rollouts.items(), desc="video", file=sys.stderr, dynamic_ncols=True
+        ):
+            written.append(
+                write_video(
+                    model, rollout.qpos, out / f"{name}.mp4", fps=1 / rollout.control_dt, max_fps=16
+                )
+            )
+    atomic_write_text(out / "metrics.json", json.dumps(results, indent=2))
+    print(f"\nwrote {len(written) + 1} files to {out}/ in {time.time() - t0:.0f} s:")
+    for path in [*written, out / "metrics.json"]:
+        print(f"  {path}")
+    return results

@@ -1,0 +1,121 @@
+"""The command line end to end: eval JSON contract, clear errors with exit code 2, demo, reference."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lorm.cli import main
+from lorm.evaluation.metrics import METRIC_KEYS
+
+
+def _json_out(capsys) -> dict:
+    return json.loads(capsys.readouterr().out)
+
+
+def test_eval_prints_the_metrics_contract(tiny_policy, tmp_path, capsys):
+    plots = tmp_path / "plots"
+    rc = main(
+        [
+            "eval",
+            str(tiny_policy),
+            "--steps",
+            "40",
+            "--json",
+            "--plots",
+            str(plots),
+            "--video",
+            str(tmp_path / "v.mp4"),
+        ]
+    )
+    assert rc == 0
+    metrics = _json_out(capsys)
+    assert set(METRIC_KEYS) <= set(metrics)
+    assert metrics["terrain"] == "plain" and metrics["seed"] == 0
+    assert metrics["steps"] == 40 or metrics["fell"]
+    assert (tmp_path / "v.mp4").stat().st_size > 1000
+    assert {p.name for p in plots.iterdir()} >= {
+        "position_orientation.png",
+        "speed.png",
+        "ankles.png",
+    }
+
+
+def test_eval_with_pushes_and_tracking(tiny_policy, capsys):
+    rc = main(
+        [
+            "eval",
+            str(tiny_policy),
+            "--steps",
+            "30",
+            "--json",
+            "--push",
+            "5",
+            "0",
+            "--task",
+            "track",
+            "--target-speed",
+            "0.156",
+        ]
+    )
+    assert rc == 0
+    m = _json_out(capsys)
+    assert m["target_speed_mps"] == 0.156 and m["tracking_accuracy"] is not None
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["eval", "no-such-policy"], "shipped policies"),
+        (["eval", "TINY", "--terrain", "lava"], "valid choices"),
+        (["eval", "TINY", "--terrain", "uneven", "--amplitude", "-1"], "amplitude"),
+        (["eval", "TINY", "--terrain", "slope-up", "--angle", "0.6"], "angle"),
+        (["reference", "eval", "--terrain", "lava"], "valid choices"),
+        (["info", "--servo", "bad"], "valid choices"),
+        (["train", "--out", "OUT", "--resume"], "no checkpoint"),
+    ],
+)
+def test_bad_input_exits_2_with_one_clear_line(argv, message, tiny_policy, tmp_path, capsys):
+    argv = [
+        str(tiny_policy) if a == "TINY" else str(tmp_path / "run") if a == "OUT" else a
+        for a in argv
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("lorm: error:") and message in err[-1]
+
+
+def test_corrupt_policy_file(tmp_path, tiny_policy, capsys):
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"garbage")
+    bad.with_suffix(".json").write_text(tiny_policy.with_suffix(".json").read_text())
+    assert main(["eval", str(bad)]) == 2
+    assert "corrupt" in capsys.readouterr().err
+
+
+def test_reference_eval_json(capsys):
+    assert main(["reference", "eval", "--steps", "100", "--json"]) == 0
+    m = _json_out(capsys)
+    assert set(METRIC_KEYS) <= set(m) and not m["fell"] and m["forward_distance_m"] > 0
+
+
+def test_reference_plot(tmp_path):
+    assert main(["reference", "plot", "--out", str(tmp_path / "ref.png")]) == 0
+    assert (tmp_path / "ref.png").stat().st_size > 1000
+
+
+def test_demo_short_variant(tiny_policy, tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--steps", "36", "--policy", str(tiny_policy)]) == 0
+    text = capsys.readouterr().out
+    assert "speed-up vs reference" in text and "reference" in text
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "reference" in metrics and len(metrics) == 2
+    assert (out / "reference.mp4").exists() and (out / "policy.mp4").exists()
+
+
+def test_policies_and_info(capsys):
+    assert main(["policies"]) == 0
+    assert main(["info"]) == 0
+    assert "total mass" in capsys.readouterr().out
