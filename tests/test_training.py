@@ -126,3 +126,35 @@ def test_training_presets():
         get_preset("slow")
     with pytest.raises(ValueError, match="multiple of batch_size"):
         get_preset("fast", batch_size=1000)
+
+
+def test_kill_9_then_resume(tmp_path):
+    """A run killed with SIGKILL leaves a usable checkpoint, and --resume continues from it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    argv = [sys.executable, "-m", "lorm.cli", "train", "--out", str(run), "--num-envs", "8",
+            "--checkpoint-every", "1024", "--max-episode-steps", "100", "--quiet", "--seed", "1"]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([*argv, "--total-steps", "10000000"], env=env)
+    try:
+        deadline = time.time() + 120
+        while not (run / "latest.json").exists():
+            assert proc.poll() is None and time.time() < deadline, "training never wrote a checkpoint"
+            time.sleep(0.2)
+        time.sleep(1.5)  # let it get somewhere between checkpoints
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    killed_at, ckpt = latest_checkpoint(run)
+    assert (ckpt / "model.zip").exists() and (ckpt / "obs_norm.npz").exists()
+    target = killed_at + 2048
+    done = subprocess.run([*argv, "--total-steps", str(target), "--resume"], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    steps, _ = latest_checkpoint(run)
+    assert steps >= target
+    assert load_policy(run / "policy.zip").meta["train"]["steps"] == steps

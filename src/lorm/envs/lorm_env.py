@@ -123,7 +123,7 @@ class LormEnv(gym.Env):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.sim.step(np.asarray(action)[None, :])
-        info = single_info(info, 0)
+        info = split_info(info)[0]
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
@@ -144,11 +144,17 @@ class LormEnv(gym.Env):
             self._renderer = None
 
 
-def single_info(info: dict[str, np.ndarray], i: int) -> dict[str, Any]:
-    """The info dict of simulation ``i`` with plain Python scalars."""
-    out: dict[str, Any] = {}
-    for key, value in info.items():
-        v = value[i]
-        out[key] = v.copy() if isinstance(v, np.ndarray) else v.item()
-    out["termination"] = TERMINATION_CAUSES[out["termination"]]
+def split_info(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """Per-simulation info dicts with plain Python values, from the batch's (N, ...) arrays.
+
+    Converting each array once with ``tolist`` is several times faster than indexing N times.
+    """
+    keys = list(info)
+    columns = [info[k].tolist() for k in keys]
+    causes = TERMINATION_CAUSES
+    out = []
+    for values in zip(*columns, strict=True):
+        d = dict(zip(keys, values, strict=True))
+        d["termination"] = causes[d["termination"]]
+        out.append(d)
     return out

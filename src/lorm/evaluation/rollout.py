@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from lorm.robot.constants import NUM_JOINTS
+from lorm.utils import atomic_output
 
 FORMAT_VERSION = 1
 
@@ -138,7 +138,6 @@ class Rollout:
         Returns the path written. The parent directory is created if needed.
         """
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         payload: dict[str, np.ndarray] = {"format_version": np.asarray(FORMAT_VERSION)}
         for name in ARRAY_FIELDS:
             payload[name] = getattr(self, name)
@@ -151,17 +150,8 @@ class Rollout:
             payload[f"{name}__is_none"] = np.asarray(value is None)
             if value is not None:
                 payload[name] = np.asarray(value)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **payload)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_output(path, suffix=".npz") as tmp:
+            np.savez(tmp, **payload)
         return path
 
     @classmethod

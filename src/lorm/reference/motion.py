@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -30,6 +28,7 @@ import numpy as np
 
 from lorm.robot.constants import HALF_PHASES, NUM_PHASES
 from lorm.symmetry import STATE_DIM, mirror_free_joint, mirror_joints, mirror_state
+from lorm.utils import atomic_output
 
 FORMAT_VERSION = 1
 PACKAGE_REFERENCE = Path(__file__).resolve().parent.parent / "data" / "reference_webots.npz"
@@ -82,19 +81,12 @@ class ReferenceMotion:
     def save(self, path: Path | str) -> Path:
         """Write atomically (temporary file in the same folder, then rename)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         meta = dict(self.metadata, format_version=FORMAT_VERSION)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        os.close(fd)
-        try:
+        with atomic_output(path, suffix=".npz") as tmp:
             np.savez_compressed(
                 tmp, states=self.states, actions=self.actions, qpos=self.qpos, qvel=self.qvel,
                 metadata=np.array(json.dumps(meta, sort_keys=True)),
             )  # fmt: skip
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
         return path
 
 

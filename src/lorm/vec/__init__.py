@@ -19,7 +19,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepRetu
 
 from lorm.envs.config import LormConfig
 from lorm.envs.core import ACT_DIM, OBS_DIM, LormBatch
-from lorm.envs.lorm_env import single_info
+from lorm.envs.lorm_env import split_info
 from lorm.reference.motion import ReferenceMotion
 
 
@@ -75,7 +75,7 @@ class LormVecEnv(VecEnv):
         start = time.perf_counter()
         obs, reward, terminated, truncated, info = self.sim.step(self._actions)
         done = terminated | truncated
-        infos = [single_info(info, i) for i in range(self.num_envs)]
+        infos = split_info(info)
         ids = np.flatnonzero(done)
         if len(ids):
             for i in ids:

@@ -11,7 +11,6 @@ created. Angles are plotted in degrees, positions in m, speeds in m/s, time in s
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from lorm.evaluation.metrics import (
 )
 from lorm.evaluation.rollout import Rollout
 from lorm.robot.constants import JOINT_INDEX, JOINT_NAMES, NUM_JOINTS, NUM_PHASES
+from lorm.utils import atomic_output
 
 _EULER_LABELS = ("roll (about x)", "pitch (about y)", "yaw - start yaw (about z)")
 _DPI = 100
@@ -42,16 +42,8 @@ def _new_figure(width_in: float, height_in: float) -> Figure:
 def _save(fig: Figure, out: str | os.PathLike) -> Path:
     """Write ``fig`` as PNG to ``out`` atomically and return the path."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".png.tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=_DPI)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_output(out, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=_DPI)
     return out
 
 

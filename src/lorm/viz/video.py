@@ -23,13 +23,14 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # must precede the first `import mujo
 
 import copy  # noqa: E402
 import math  # noqa: E402
-import tempfile  # noqa: E402
 from collections.abc import Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import imageio.v2 as imageio  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+
+from lorm.utils import atomic_output  # noqa: E402
 
 MAX_VIDEO_FPS = 30.0
 DEFAULT_CAMERA = {"distance": 1.2, "azimuth": 120.0, "elevation": -15.0}
@@ -164,13 +165,6 @@ def render_frames(
         renderer.close()
 
 
-def _temp_path(out: Path, suffix: str) -> Path:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.tmp-", suffix=suffix)
-    os.close(fd)
-    return Path(tmp)
-
-
 def frame_stride(fps: float, max_fps: float = MAX_VIDEO_FPS) -> int:
     """Render every ``stride``-th row so the video runs at about ``max_fps`` or less.
 
@@ -206,8 +200,7 @@ def write_video(
     out = Path(out)
     rows = _as_qpos_rows(model, qpos)
     stride = frame_stride(fps, max_fps)
-    tmp = _temp_path(out, ".mp4")
-    try:
+    with atomic_output(out, suffix=".mp4") as tmp:
         writer = imageio.get_writer(
             tmp,
             format="FFMPEG",
@@ -225,10 +218,6 @@ def write_video(
                 writer.append_data(frame)
         finally:
             writer.close()
-        os.replace(tmp, out)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return out
 
 
@@ -249,11 +238,6 @@ def render_still(
     (frame,) = list(
         render_frames(model, q, width, height, track_body, shadows=True, **camera_kwargs)
     )
-    tmp = _temp_path(out_png, ".png")
-    try:
+    with atomic_output(out_png, suffix=".png") as tmp:
         imageio.imwrite(tmp, frame, format="png")
-        os.replace(tmp, out_png)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
     return out_png
