@@ -51,8 +51,12 @@ def _row(name: str, condition: str, metrics: list[dict]) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--policies", nargs="*", help="shipped names or paths (default: all shipped)")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--policies", nargs="*", help="shipped names or paths (default: all shipped)"
+    )
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--first-seed", type=int, default=10)
     parser.add_argument("--steps", type=int, default=1440)
@@ -63,14 +67,24 @@ def main() -> None:
     for condition in conditions:
         terrain, pushes = CONDITIONS[condition]
         if not pushes.enabled:  # the open-loop engine is deterministic and takes no pushes
-            rows.append(_row("reference", condition, [compute_metrics(evaluate_engine(terrain, steps=args.steps))]))
+            rows.append(
+                _row(
+                    "reference",
+                    condition,
+                    [compute_metrics(evaluate_engine(terrain, steps=args.steps))],
+                )
+            )
     for name in args.policies or list(shipped_policies()):
         policy = load_policy(name)
         for condition in conditions:
             terrain, pushes = CONDITIONS[condition]
-            cfg = dataclasses.replace(policy.env_config, terrain=terrain, pushes=pushes, action_noise_std=0.0)
+            cfg = dataclasses.replace(
+                policy.env_config, terrain=terrain, pushes=pushes, action_noise_std=0.0
+            )
             metrics = [
-                compute_metrics(run_episode(policy, cfg, steps=args.steps, seed=s, label=policy.name)[0])
+                compute_metrics(
+                    run_episode(policy, cfg, steps=args.steps, seed=s, label=policy.name)[0]
+                )
                 for s in range(args.first_seed, args.first_seed + args.seeds)
             ]
             rows.append(_row(policy.name, condition, metrics))
@@ -78,7 +92,9 @@ def main() -> None:
     def f(v, fmt):
         return "-" if v is None else format(v, fmt)
 
-    print("| policy | condition | episodes | falls | mean speed (m/s) | relative deviation (%) | max heading dev. (deg) | tracking accuracy (%) |")
+    print(
+        "| policy | condition | episodes | falls | mean speed (m/s) | relative deviation (%) | max heading dev. (deg) | tracking accuracy (%) |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         acc = None if r["tracking_accuracy"] is None else 100 * r["tracking_accuracy"]

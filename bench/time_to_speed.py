@@ -36,9 +36,13 @@ from lorm.training.train import latest_checkpoint
 THRESHOLDS = (0.3, 0.488)  # [m/s] the second is the paper's fast walk (Table 4)
 
 
-def run_seed(seed: int, preset: str, budget_s: float, checkpoint_every: int, out: Path) -> dict:
+def run_seed(
+    seed: int, preset: str, budget_s: float, checkpoint_every: int, out: Path, overrides: dict
+) -> dict:
     env_cfg = LormConfig(task="fast", action_noise_std=0.01)
-    cfg = get_preset(preset, seed=seed, total_steps=50_000_000, checkpoint_every=checkpoint_every)
+    cfg = get_preset(
+        preset, seed=seed, total_steps=50_000_000, checkpoint_every=checkpoint_every, **overrides
+    )
     eval_cfg = dataclasses.replace(env_cfg, action_noise_std=0.0)
     reached: dict[float, tuple[float, int] | None] = dict.fromkeys(THRESHOLDS)
     start = time.perf_counter()
@@ -107,15 +111,28 @@ def main() -> None:
     parser.add_argument("--budget-minutes", type=float, default=18.0, help="training time per seed")
     parser.add_argument("--checkpoint-every", type=int, default=200_000)
     parser.add_argument("--out", help="keep the run folders here (default: a temporary folder)")
+    parser.add_argument(
+        "--set", nargs="*", default=[], metavar="FIELD=VALUE",
+        help="override training preset fields, e.g. --set num_envs=64 n_steps=64",
+    )  # fmt: skip
     args = parser.parse_args()
+    overrides = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key] = type(getattr(get_preset(args.preset), key))(
+            float(value) if "." in value else int(value)
+        )
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp)
         results = [
-            run_seed(s, args.preset, 60 * args.budget_minutes, args.checkpoint_every, out)
+            run_seed(
+                s, args.preset, 60 * args.budget_minutes, args.checkpoint_every, out, overrides
+            )
             for s in range(args.seeds)
         ]
     print(
-        f"\npreset {args.preset}, {args.seeds} seed(s), budget {args.budget_minutes} min of training per seed"
+        f"\npreset {args.preset} {overrides or ''}, {args.seeds} seed(s), "
+        f"budget {args.budget_minutes} min of training per seed"
     )
     print(
         f"{'seed':>4} {'to 0.3 m/s':>12} {'to 0.488 m/s':>13} {'steps to 0.488':>15} {'samples/s':>10}  split sim / inference / update"

@@ -119,3 +119,43 @@ def test_policies_and_info(capsys):
     assert main(["policies"]) == 0
     assert main(["info"]) == 0
     assert "total mass" in capsys.readouterr().out
+
+
+def test_train_from_yaml_config_with_cli_override(tmp_path):
+    cfg = tmp_path / "run.yaml"
+    cfg.write_text(
+        "env:\n  task: track\n  target_speed: 0.156\n  max_episode_steps: 50\n  terrain: {name: slopes, angle: 0.05}\n"
+        "train:\n  total_steps: 1024\n  num_envs: 8\n  n_steps: 128\n  batch_size: 512\n  checkpoint_every: 1024\n"
+    )
+    out = tmp_path / "run"
+    assert main(["train", "--config", str(cfg), "--out", str(out), "--seed", "5", "--quiet"]) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["env"]["task"] == "track" and saved["env"]["target_speed"] == 0.156
+    assert saved["env"]["terrain"] == {
+        "name": "slopes",
+        "angle": 0.05,
+        "amplitude": 0.02,
+        "seed": 0,
+        "bump_size": 0.25,
+    }
+    assert saved["env"]["action_noise_std"] == 0.01  # training default, paper sigma
+    assert saved["train"]["seed"] == 5 and saved["train"]["num_envs"] == 8
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("env:\n  tsak: fast\n", "unknown env config keys"),
+        ("env:\n  l_max: -1\n", "l_max"),
+        ("train:\n  n_epochs: 0\n", "n_epochs"),
+        ("train:\n  warp: 9\n", "bad training option"),
+        ("- a list\n", "mapping"),
+        ("env: [unclosed\n", "not valid YAML"),
+        ("envs:\n  task: fast\n", "unknown sections"),
+    ],
+)
+def test_bad_config_file(text, message, tmp_path, capsys):
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text(text)
+    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "r")]) == 2
+    assert message in capsys.readouterr().err

@@ -52,7 +52,7 @@ def test_short_training_improves_return(trained_run):
     _, policy, returns = trained_run
     values = [returns[k] for k in sorted(returns)]
     first, last = np.mean(values[:3]), np.mean(values[-3:])
-    # Measured on the dev machine: 50 over the first three checkpoints, 97 over the last three.
+    # Measured on the dev machine: 42 over the first three checkpoints, 101 over the last three.
     assert last > first + 20.0, f"deterministic returns along training: {returns}"
 
 
@@ -144,7 +144,9 @@ def test_kill_9_then_resume(tmp_path):
     try:
         deadline = time.time() + 120
         while not (run / "latest.json").exists():
-            assert proc.poll() is None and time.time() < deadline, "training never wrote a checkpoint"
+            assert proc.poll() is None and time.time() < deadline, (
+                "training never wrote a checkpoint"
+            )
             time.sleep(0.2)
         time.sleep(1.5)  # let it get somewhere between checkpoints
     finally:
@@ -153,7 +155,9 @@ def test_kill_9_then_resume(tmp_path):
     killed_at, ckpt = latest_checkpoint(run)
     assert (ckpt / "model.zip").exists() and (ckpt / "obs_norm.npz").exists()
     target = killed_at + 2048
-    done = subprocess.run([*argv, "--total-steps", str(target), "--resume"], env=env, capture_output=True, text=True)
+    done = subprocess.run(
+        [*argv, "--total-steps", str(target), "--resume"], env=env, capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr
     steps, _ = latest_checkpoint(run)
     assert steps >= target

@@ -146,28 +146,31 @@ def _read_config_file(path: str) -> dict:
     if not p.exists():
         raise CliError(f"config file {p} not found")
     text = p.read_text()
-    if p.suffix == ".toml":
-        import tomllib
+    import tomllib
 
-        return tomllib.loads(text)
     import yaml
 
-    data = yaml.safe_load(text)
+    try:
+        data = tomllib.loads(text) if p.suffix == ".toml" else yaml.safe_load(text)
+    except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
+        raise CliError(
+            f"config file {p} is not valid {'TOML' if p.suffix == '.toml' else 'YAML'}: {exc}"
+        ) from exc
     if not isinstance(data, dict):
         raise CliError(f"config file {p} must hold a mapping with 'env' and/or 'train' sections")
+    unknown = set(data) - {"env", "train"}
+    if unknown:
+        raise CliError(f"config file {p} has unknown sections {sorted(unknown)}; valid: env, train")
     return data
 
 
 def cmd_train(args) -> None:
-    from lorm.envs.config import LormConfig, config_from_dict
+    from lorm.envs.config import config_from_dict
     from lorm.training import get_preset, train
 
     file_cfg = _read_config_file(args.config) if args.config else {}
-    env_base = (
-        config_from_dict(file_cfg.get("env", {}))
-        if file_cfg.get("env")
-        else LormConfig(action_noise_std=0.01)
-    )
+    # Training defaults to the paper's action noise (sigma = 0.01); the file and the flags override.
+    env_base = config_from_dict({"action_noise_std": 0.01, **(file_cfg.get("env") or {})})
     env_cfg = _env_config_from_args(args, env_base)
     train_over = dict(file_cfg.get("train", {}))
     for arg, name in (("total_steps", "total_steps"), ("seed", "seed"), ("num_envs", "num_envs"),
@@ -212,18 +215,19 @@ def evaluate_policy_cli(args):
 def cmd_eval(args) -> None:
     rollout, metrics, env_cfg = evaluate_policy_cli(args)
     _print_json(metrics) if args.json else print(_metrics_text(metrics))
+    if not (args.plots or args.video):
+        return
+    from lorm.robot.model import build_model
+
+    model, terrain = build_model(env_cfg.terrain, env_cfg.servo)
     if args.plots:
-        from lorm.robot.model import build_model
         from lorm.viz.plots import write_all_plots
 
-        _, terrain = build_model(env_cfg.terrain, env_cfg.servo)
         paths = write_all_plots(rollout, Path(args.plots), terrain_height_fn=terrain.profile)
         print(f"wrote {len(paths)} plots to {args.plots}", file=sys.stderr)
     if args.video:
-        from lorm.robot.model import build_model
         from lorm.viz.video import write_video
 
-        model, _ = build_model(env_cfg.terrain, env_cfg.servo)
         write_video(model, rollout.qpos, Path(args.video), fps=1 / rollout.control_dt)
         print(f"wrote {args.video}", file=sys.stderr)
 

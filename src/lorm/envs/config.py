@@ -65,7 +65,11 @@ class LormConfig:
         0.0  # [rad] Gaussian noise on the 12 outputs (paper: 0.01 in training)
     )
     symmetry: str = "reference+state-action"  # "none" | "reference" | "reference+state-action"
-    mirror: str = "joints"  # state mirror at phases 9-17: "joints" (paper) or "exact"
+    # State mirror at phases 9-17: "exact" (the physical reflection) or "joints" (the paper's:
+    # joint angles only). With "joints" the policy sees the same heading error in both halves of
+    # the cycle but its action is mirrored, so it cannot steer consistently; "exact" reached
+    # 0.5 m/s in half the samples (docs/RESULTS.md "Mirror modes").
+    mirror: str = "exact"
     action_scale: float = 0.5  # [rad] a policy output of +-1 is a bias of +-action_scale
     rewards: RewardWeights = field(default_factory=RewardWeights)
     heading_penalty_deg: float = 20.0  # [deg] Eq. 22 band

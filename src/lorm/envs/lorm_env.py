@@ -51,8 +51,9 @@ class LormEnv(gym.Env):
     frame; z = height above ground) [m]; Euler roll, pitch, yaw 3-5 [rad] (yaw from +x); linear
     velocity 6-8 [m/s] heading frame; angular velocity 9-11 [rad/s] torso frame; centre of mass
     minus torso 12-14 [m] heading frame; 20 joint angles 15-34 [rad] in JOINT_NAMES order.
-    With state-action symmetry the joint angles (``mirror="joints"``, the paper's choice) or the
-    whole state (``mirror="exact"``) of both states are mirrored at phases 9-17.
+    With state-action symmetry both states are mirrored at phases 9-17: by default the exact
+    reflection (``mirror="exact"``: joints, and the lateral, roll and yaw components), or only the
+    joint angles (``mirror="joints"``, the paper's choice: "other dimensions remained unchanged").
 
     ## Rewards
     R = w_I R_I + w_T R_T (Eq. 19, w_I = 0.62, w_T = 0.38); see :mod:`lorm.rewards`.

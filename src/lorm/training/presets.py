@@ -30,7 +30,8 @@ class TrainConfig:
     normalize_obs: bool = True  # running mean/std normalisation, saved with every checkpoint
     checkpoint_every: int = 200_000  # env steps between checkpoints
     seed: int = 0
-    torch_threads: int = 1  # 2 torch threads fought the physics threads (issue 6 measurements)
+    torch_threads: int = 1  # torch threads while collecting rollouts (2 fight the physics threads)
+    update_threads: int = 2  # torch threads in the PPO update, when the physics threads are idle
     extra: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -43,6 +44,7 @@ class TrainConfig:
             "n_epochs",
             "checkpoint_every",
             "torch_threads",
+            "update_threads",
         ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:

@@ -52,9 +52,6 @@ def _save_checkpoint(run_dir: Path, model, venv, steps: int) -> Path:
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     atomic_write_text(run_dir / "latest.json", json.dumps({"steps": steps, "path": final.name}))
-    # Keep the newest three checkpoints.
-    for old in sorted(p for p in ckpt_root.iterdir() if p.name.isdigit())[:-3]:
-        shutil.rmtree(old, ignore_errors=True)
     return final
 
 
@@ -120,6 +117,9 @@ class ProgressCallback(BaseCallback):
         self._mark = time.perf_counter()
 
     def _on_rollout_start(self) -> None:
+        import torch
+
+        torch.set_num_threads(self.cfg.torch_threads)
         now = time.perf_counter()
         self.timing["update"] += now - self._mark
         self._mark = now
@@ -162,6 +162,9 @@ class ProgressCallback(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
+        import torch
+
+        torch.set_num_threads(self.cfg.update_threads)  # the update runs next
         now = time.perf_counter()
         self.timing["rollout"] += now - self._mark
         self._mark = now
@@ -234,6 +237,8 @@ def train(
     else:
         atomic_write_text(run_dir / "config.json", json.dumps(config_record, indent=2, default=str))
 
+    for stale in (run_dir / "checkpoints").glob(".tmp-*"):  # left by a run killed mid-save
+        shutil.rmtree(stale, ignore_errors=True)
     venv = make_vec_env(env_cfg, cfg)
     start_steps = 0
     if existing is not None:
