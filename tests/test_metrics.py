@@ -12,6 +12,7 @@ import pytest
 
 from lorm.evaluation import METRIC_KEYS, Rollout, aggregate, compute_metrics, format_table
 from lorm.evaluation.metrics import forward_speed
+from lorm.evaluation.rollout import ARRAY_FIELDS
 from lorm.robot.constants import CONTROL_DT, NUM_JOINTS
 
 STEPS = 1440  # the paper's evaluation length (RESULTS, "Walking on plains")
@@ -203,15 +204,7 @@ def test_save_load_round_trip(tmp_path):
     path = r.save(tmp_path / "sub" / "ep.npz")
     assert path.exists() and not list(path.parent.glob(".*"))  # no temp file left behind
     back = Rollout.load(path)
-    for name in (
-        "base_pos",
-        "euler",
-        "base_lin_vel",
-        "base_ang_vel",
-        "joint_pos",
-        "qpos",
-        "push_force",
-    ):
+    for name in ARRAY_FIELDS:
         np.testing.assert_array_equal(getattr(back, name), getattr(r, name))
     assert (back.control_dt, back.terrain, back.seed, back.target_speed_mps) == (
         r.control_dt,

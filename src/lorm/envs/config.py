@@ -120,7 +120,6 @@ class LormConfig:
         for f in dataclasses.fields(w):
             positive(f"rewards.{f.name}", getattr(w, f.name), allow_zero=True)
         p = self.pushes
-        positive("pushes.force_x", abs(p.force_x), allow_zero=True)
         if p.interval < 1 or p.duration < 0 or p.duration > p.interval or p.start < 0:
             raise ValueError(
                 "pushes need interval >= 1, 0 <= duration <= interval and start >= 0; "

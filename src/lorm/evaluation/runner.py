@@ -9,7 +9,7 @@ import numpy as np
 
 from lorm.envs.config import LormConfig
 from lorm.envs.core import TERMINATION_CAUSES, LormBatch
-from lorm.evaluation.rollout import Rollout
+from lorm.evaluation.rollout import ARRAY_FIELDS, Rollout
 from lorm.robot.constants import CONTROL_DT
 from lorm.robot.state import quat_to_euler
 
@@ -21,18 +21,7 @@ class RolloutRecorder:
 
     def __init__(self, joint_qpos: np.ndarray):
         self.joint_qpos = joint_qpos
-        self.rows: dict[str, list[np.ndarray]] = {
-            k: []
-            for k in (
-                "base_pos",
-                "euler",
-                "base_lin_vel",
-                "base_ang_vel",
-                "joint_pos",
-                "qpos",
-                "push_force",
-            )
-        }
+        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in ARRAY_FIELDS}
 
     def record(self, qpos: np.ndarray, qvel: np.ndarray, push: np.ndarray) -> None:
         self.rows["base_pos"].append(qpos[0:3].copy())
