@@ -37,11 +37,6 @@ class RolloutRecorder:
         return Rollout(**arrays, control_dt=CONTROL_DT, steps=len(self.rows["qpos"]) - 1, **scalars)
 
 
-def evaluation_config(config: LormConfig, steps: int) -> LormConfig:
-    """An evaluation variant of a training config: the episode lasts ``steps`` control steps."""
-    return dataclasses.replace(config, max_episode_steps=steps)
-
-
 def run_episode(
     policy: PolicyFn,
     config: LormConfig,
@@ -54,7 +49,7 @@ def run_episode(
 
     Returns the rollout and a summary with the termination cause and the summed reward terms.
     """
-    config = dataclasses.replace(evaluation_config(config, steps), seed=seed)
+    config = dataclasses.replace(config, max_episode_steps=steps, seed=seed)
     sim = LormBatch(config, num_envs=1, nthread=1)
     obs = sim.reset()
     rec = RolloutRecorder(sim.index.joint_qpos)

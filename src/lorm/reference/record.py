@@ -50,10 +50,7 @@ class EngineWalker:
         self.heading_feedback = heading_feedback
         self.ticks_per_step = int(round(CONTROL_DT / ENGINE_TICK))
         self.substeps_per_tick = int(round(ENGINE_TICK / timestep))
-        if (
-            self.substeps_per_tick * timestep != ENGINE_TICK
-            and abs(self.substeps_per_tick * timestep - ENGINE_TICK) > 1e-9
-        ):
+        if abs(self.substeps_per_tick * timestep - ENGINE_TICK) > 1e-9:
             raise ValueError(f"timestep {timestep} s must divide the 8 ms engine tick")
         self.time = 0.0
         self.data.qpos[:] = pose_on_ground(self.model, self.terrain, self.engine.standing_pose())

@@ -21,6 +21,7 @@ from lorm.robot.constants import (
     JOINT_INDEX,
     JOINT_MIRROR_PERM,
     JOINT_MIRROR_SIGN,
+    JOINT_NAMES,
     NUM_JOINTS,
 )
 
@@ -45,13 +46,9 @@ def _controlled_mirror() -> tuple[np.ndarray, np.ndarray]:
     for i, name in enumerate(names):
         j = JOINT_INDEX[name]
         partner = JOINT_MIRROR_PERM[j]
-        perm[i] = names.index(_joint_name(partner))
+        perm[i] = names.index(JOINT_NAMES[partner])
         sign[i] = JOINT_MIRROR_SIGN[j]
     return perm, sign
-
-
-def _joint_name(index: int) -> str:
-    return next(n for n, i in JOINT_INDEX.items() if i == index)
 
 
 ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN = _controlled_mirror()
