@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from lorm.evaluation.metrics import compute_metrics, format_table
 from lorm.evaluation.runner import run_episode
-from lorm.policies import load_policy, shipped_policies
+from lorm.policies import load_policy, resolve_policy_path
 from lorm.reference.record import evaluate_engine
 from lorm.robot.model import build_model
 from lorm.terrain import TerrainConfig
@@ -28,7 +28,11 @@ def run_demo(out: Path, steps: int = 1440, video: bool = True, policy: str = "fa
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    have_policy = policy in shipped_policies() or Path(policy).exists()
+    try:
+        resolve_policy_path(policy)
+        have_policy = True
+    except FileNotFoundError:
+        have_policy = False
     stages = 2 * steps if have_policy else steps
     results: dict[str, dict] = {}
     rollouts = {}
