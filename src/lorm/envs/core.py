@@ -31,6 +31,10 @@ OBSERVATION_STRUCTURE: dict[str, slice] = {
 
 TERMINATION_CAUSES = ("none", "com_height", "tilt", "heading", "diverged")
 MAX_JOINT_SPEED = 1e3  # [rad/s] beyond this the simulation is treated as diverged
+# Stages computed at the new state after a step or reset: the feet and centre of mass need the
+# position stage; the velocity stage on top costs nothing, since a persistent batch's next step
+# starts from it (mj_step2) rather than recomputing it.
+_END_STAGE = mujoco.mjtStage.mjSTAGE_VEL
 
 
 def load_env_reference(config: LormConfig) -> ReferenceMotion:
@@ -58,7 +62,10 @@ class LormBatch:
         self.model, self.terrain = build_model(config.terrain, config.servo, config.timestep)
         self.index = RobotIndex(self.model)
         self.reference = reference if reference is not None else load_env_reference(config)
-        self.batch = mujoco.batch.Batch(self.model, nsim=num_envs, nthread=nthread)
+        # Persistent: one MjData per simulation, so the positions and velocities computed at the
+        # end of a step (stage=_END_STAGE, needed for the state) are where the next step starts
+        # instead of being computed twice. Results are bit-identical to plain mj_step loops.
+        self.batch = mujoco.batch.Batch(self.model, nsim=num_envs, nthread=nthread, persistent=True)
         b = self.batch
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self.time, self.xfrc = b.bind("time"), b.bind("xfrc_applied")
@@ -66,6 +73,7 @@ class LormBatch:
         self.ctrl_low = self.model.actuator_ctrlrange[:, 0].copy()
         self.ctrl_high = self.model.actuator_ctrlrange[:, 1].copy()
         self.symmetric_policy = config.symmetry == "reference+state-action"
+        self._ref_obs = self._reference_observations()
 
         n = num_envs
         self.phase = np.zeros(n, dtype=np.int64)
@@ -95,7 +103,7 @@ class LormBatch:
         self.qvel[ids] = self.reference.qvel[phases]
         self.ctrl[ids] = self.reference.actions[phases]
         self.xfrc[ids] = 0.0
-        self.batch.forward(ids, stage=mujoco.mjtStage.mjSTAGE_POS)
+        self.batch.forward(ids, stage=_END_STAGE)
         self.phase[ids] = phases
         self.steps[ids] = 0
         self.prev_x[ids] = self.qpos[ids, 0]
@@ -104,7 +112,7 @@ class LormBatch:
         return self.observe(ids)
 
     # --- observation ------------------------------------------------------------------------
-    def _robot_state(self, ids: np.ndarray) -> np.ndarray:
+    def _robot_state(self, ids: np.ndarray | slice) -> np.ndarray:
         qpos = self.qpos[ids]
         ground = self.terrain.height(qpos[:, 0], qpos[:, 1])
         return robot_state(
@@ -112,19 +120,31 @@ class LormBatch:
             self.subtree_com[ids, self.index.torso], ground,
         )  # fmt: skip
 
-    def observe(self, ids: np.ndarray) -> np.ndarray:
+    def _reference_observations(self) -> np.ndarray:
+        """(18, 36) reference-state-and-phase part of the observation at each phase; with
+        state-action symmetry, phases 9-17 are mirrored and fed as phase - 9 (Fig. 6)."""
+        phases = np.arange(NUM_PHASES)
+        ref_state = self.reference.states.copy()
+        phase_obs = phases.astype(np.float64)
+        if self.symmetric_policy:
+            second = phases >= HALF_PHASES
+            ref_state[second] = mirror_state(ref_state[second], self.config.mirror)
+            phase_obs[second] -= HALF_PHASES
+        return np.concatenate([ref_state, phase_obs[:, None]], axis=1)
+
+    def observe(self, ids: np.ndarray | slice) -> np.ndarray:
         """71-D observations; with state-action symmetry, phases 9-17 are mirrored (Fig. 6)."""
         env_state = self.state[ids]
         phase = self.phase[ids]
-        ref_state = self.reference.states[phase]
-        phase_obs = phase.astype(np.float64)
         if self.symmetric_policy:
             second = phase >= HALF_PHASES
-            mode = self.config.mirror
-            env_state = np.where(second[:, None], mirror_state(env_state, mode), env_state)
-            ref_state = np.where(second[:, None], mirror_state(ref_state, mode), ref_state)
-            phase_obs = phase_obs - HALF_PHASES * second
-        return np.concatenate([env_state, ref_state, phase_obs[:, None]], axis=1).astype(np.float32)
+            if np.any(second):
+                env_state = env_state.copy()
+                env_state[second] = mirror_state(env_state[second], self.config.mirror)
+        out = np.empty((len(phase), OBS_DIM), dtype=np.float32)
+        out[:, :STATE_DIM] = env_state
+        out[:, STATE_DIM:] = self._ref_obs[phase]
+        return out
 
     # --- step -------------------------------------------------------------------------------
     def joint_targets(self, actions: np.ndarray, noise: bool = True) -> np.ndarray:
@@ -186,7 +206,7 @@ class LormBatch:
         start_time = self.time.copy()
         diverged = np.zeros(self.num_envs, dtype=bool)
         try:
-            self.batch.step(nstep=self.config.substeps, stage=mujoco.mjtStage.mjSTAGE_POS)
+            self.batch.step(nstep=self.config.substeps, stage=_END_STAGE)
         except mujoco.batch.SimulationError as err:
             diverged[np.asarray(err.ids, dtype=np.int64)] = True
         # MuJoCo resets a simulation whose accelerations blow up (time goes back to 0). The reset also
@@ -198,11 +218,12 @@ class LormBatch:
 
         self.steps += 1
         self.phase = (self.phase + 1) % NUM_PHASES
-        all_ids = np.arange(self.num_envs)
         ok = ~diverged
         if np.any(diverged):
             self.qpos[diverged] = np.nan_to_num(self.qpos[diverged])
-        self.state[ok] = self._robot_state(all_ids[ok])
+            self.state[ok] = self._robot_state(np.flatnonzero(ok))
+        else:
+            self.state[:] = self._robot_state(slice(None))
         x = self.qpos[:, 0]
         forward_step = np.where(ok, x - self.prev_x, 0.0)
         self.prev_x = x.copy()
@@ -232,4 +253,4 @@ class LormBatch:
             x_position=x.copy(), forward_step=forward_step, phase=self.phase.copy(),
             termination=cause, diverged=diverged, push_force=push_now,
         )  # fmt: skip
-        return self.observe(all_ids), reward, terminated, truncated, info
+        return self.observe(slice(None)), reward, terminated, truncated, info

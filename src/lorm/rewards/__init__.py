@@ -28,11 +28,12 @@ _COM = STATE_LAYOUT["com_pos"]
 _EULER = STATE_LAYOUT["euler"]
 
 
+_IS_SHOULDER = np.array([name.startswith("Shoulder") for name in CONTROLLED_JOINTS])
+
+
 def joint_weights(shoulder: float, leg: float) -> np.ndarray:
     """w_it of Eq. 25 over the controlled joints: shoulders ``shoulder``, the other ten ``leg``."""
-    return np.array(
-        [shoulder if name.startswith("Shoulder") else leg for name in CONTROLLED_JOINTS]
-    )
+    return np.where(_IS_SHOULDER, float(shoulder), float(leg))
 
 
 def _row_sum(x: np.ndarray) -> np.ndarray:

@@ -32,7 +32,11 @@ def quat_to_euler(quat: np.ndarray) -> np.ndarray:
 
 def to_heading_frame(vec: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Rotate world (..., 3) vectors by -yaw about z."""
-    c, s = np.cos(yaw), np.sin(yaw)
+    return _rotate_by_minus_yaw(vec, np.cos(yaw), np.sin(yaw))
+
+
+def _rotate_by_minus_yaw(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """to_heading_frame with cos(yaw), sin(yaw) computed once for several vectors."""
     out = np.empty_like(vec)
     out[..., 0] = c * vec[..., 0] + s * vec[..., 1]
     out[..., 1] = -s * vec[..., 0] + c * vec[..., 1]
@@ -59,11 +63,11 @@ def robot_state(
     """
     base = qpos[:, 0:3]
     euler = quat_to_euler(qpos[:, 3:7])
-    yaw = euler[:, 2]
+    c, s = np.cos(euler[:, 2]), np.sin(euler[:, 2])
     rel = base - ankle_pos.mean(axis=1)
-    base_rel = to_heading_frame(rel, yaw)
+    base_rel = _rotate_by_minus_yaw(rel, c, s)
     base_rel[:, 2] = base[:, 2] - ground_height
-    lin_vel = to_heading_frame(qvel[:, 0:3], yaw)
+    lin_vel = _rotate_by_minus_yaw(qvel[:, 0:3], c, s)
     ang_vel = qvel[:, 3:6]  # free-joint angular velocity is expressed in the body frame
-    com_rel = to_heading_frame(com - base, yaw)
+    com_rel = _rotate_by_minus_yaw(com - base, c, s)
     return np.concatenate([base_rel, euler, lin_vel, ang_vel, com_rel, qpos[:, joint_qpos]], axis=1)
