@@ -63,11 +63,12 @@ def robot_state(
     """
     base = qpos[:, 0:3]
     euler = quat_to_euler(qpos[:, 3:7])
-    c, s = np.cos(euler[:, 2]), np.sin(euler[:, 2])
-    rel = base - ankle_pos.mean(axis=1)
-    base_rel = _rotate_by_minus_yaw(rel, c, s)
-    base_rel[:, 2] = base[:, 2] - ground_height
-    lin_vel = _rotate_by_minus_yaw(qvel[:, 0:3], c, s)
+    # The three vectors expressed in the heading frame, rotated together: (N, 3 vectors, 3).
+    world = np.stack([base - ankle_pos.mean(axis=1), qvel[:, 0:3], com - base], axis=1)
+    c, s = np.cos(euler[:, 2])[:, None], np.sin(euler[:, 2])[:, None]
+    heading = _rotate_by_minus_yaw(world, c, s)
+    heading[:, 0, 2] = base[:, 2] - ground_height
     ang_vel = qvel[:, 3:6]  # free-joint angular velocity is expressed in the body frame
-    com_rel = _rotate_by_minus_yaw(com - base, c, s)
-    return np.concatenate([base_rel, euler, lin_vel, ang_vel, com_rel, qpos[:, joint_qpos]], axis=1)
+    return np.concatenate(
+        [heading[:, 0], euler, heading[:, 1], ang_vel, heading[:, 2], qpos[:, joint_qpos]], axis=1
+    )
