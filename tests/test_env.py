@@ -401,6 +401,40 @@ def test_random_pushes_are_bounded_and_constant_during_a_push():
     assert not np.array_equal(forces[0], forces[5])  # a new draw for each push
 
 
+def _push_draws(axes: str, fx: float = 10.0, fy: float = 6.0, pushes: int = 40) -> np.ndarray:
+    """The force of each of ``pushes`` random pushes (one step each, every step)."""
+    cfg = PushConfig(
+        force_x=fx, force_y=fy, random=True, axes=axes, interval=1, duration=1, start=0
+    )
+    env = _env(init="fsi", pushes=cfg)
+    env.reset(seed=7)
+    forces = []
+    while len(forces) < pushes:
+        _, _, terminated, truncated, info = env.step(ZERO)
+        forces.append(info["push_force"])
+        if terminated or truncated:
+            env.reset()
+    return np.array(forces)
+
+
+def test_random_pushes_along_one_axis_at_a_time():
+    """The paper's pushes: up to 10 N fore-aft *or* up to 6 N sideways, never both at once."""
+    forces = _push_draws("one")
+    fore_aft, sideways = forces[:, 0] != 0, forces[:, 1] != 0
+    assert not np.any(fore_aft & sideways)
+    assert np.all(fore_aft | sideways)
+    assert 10 <= fore_aft.sum() <= 30  # even odds of the two axes over 40 pushes
+    assert np.all(np.abs(forces[:, 0]) <= 10) and np.all(np.abs(forces[:, 1]) <= 6)
+    # with one force zero every push is along the other axis
+    only_x = _push_draws("one", fy=0.0, pushes=10)
+    assert np.all(only_x[:, 0] != 0) and np.all(only_x[:, 1] == 0)
+
+
+def test_random_pushes_on_both_axes_together():
+    forces = _push_draws("both")
+    assert np.all((forces[:, 0] != 0) & (forces[:, 1] != 0))
+
+
 def test_no_pushes_by_default():
     env = _env(init="fsi")
     env.reset(seed=0)
@@ -483,6 +517,8 @@ def test_bad_terrain_and_pushes():
         LormConfig(pushes=PushConfig(force_x=1.0, interval=0))
     with pytest.raises(ValueError, match="duration"):
         LormConfig(pushes=PushConfig(force_x=1.0, interval=5, duration=6))
+    with pytest.raises(ValueError, match="pushes.axes must be one of one, both"):
+        LormConfig(pushes=PushConfig(force_x=1.0, axes="diagonal"))
 
 
 def test_config_variants_are_replaced_not_mutated():

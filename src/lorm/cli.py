@@ -137,7 +137,9 @@ def _env_config_from_args(args, base=None):
         )
     if getattr(args, "push", None) is not None:
         fx, fy = args.push
-        changes["pushes"] = PushConfig(force_x=fx, force_y=fy, random=not args.push_fixed)
+        changes["pushes"] = PushConfig(
+            force_x=fx, force_y=fy, random=not args.push_fixed, axes=args.push_axes
+        )
     return dataclasses.replace(cfg, **changes)
 
 
@@ -251,6 +253,31 @@ def cmd_demo(args) -> None:
     run_demo(Path(args.out), steps=args.steps, video=not args.no_video, policy=args.policy)
 
 
+# --- experiment --------------------------------------------------------------------------------
+def cmd_experiment(args) -> None:
+    from lorm.experiments import EXPERIMENTS, run_experiment
+
+    if args.action == "list":
+        for name, exp in EXPERIMENTS.items():
+            runs = len(exp.variants)
+            print(f"{name:26s} {exp.paper:28s} {runs} runs x {exp.total_steps / 1e6:g}M steps: "
+                  f"{exp.question}")  # fmt: skip
+        return
+    if args.name is None:
+        raise CliError(f"experiment {args.action} needs a NAME; valid: {', '.join(EXPERIMENTS)}")
+    train_over = {}
+    if args.num_envs is not None:
+        train_over["num_envs"] = args.num_envs
+    results = run_experiment(
+        args.name, Path(args.out), seeds=args.seeds, total_steps=args.total_steps,
+        eval_seeds=args.eval_seeds, eval_steps=args.eval_steps, train_overrides=train_over,
+        train_only_missing=args.action == "table", quiet=args.quiet,
+        log=lambda line: print(line, file=sys.stderr),
+    )  # fmt: skip
+    print(results["markdown"])
+    print(f"results written to {Path(args.out) / args.name}", file=sys.stderr)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lorm",
@@ -303,6 +330,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--push-fixed", action="store_true", help="push with exactly (FX, FY) instead of random"
         )
+        p.add_argument(
+            "--push-axes", choices=("one", "both"), default="one",
+            help="random pushes along one axis at a time (the paper's, default) or both together",
+        )  # fmt: skip
         p.add_argument("--terrain", default=terrain_default, help=f"terrain: {', '.join(TERRAINS)}")
         p.add_argument("--angle", type=float, default=0.1)
         p.add_argument("--amplitude", type=float, default=0.02)
@@ -334,6 +365,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("policies", help="list shipped policies")
     p.set_defaults(func=cmd_policies)
+
+    p = sub.add_parser(
+        "experiment",
+        help="reproduce a table or figure of the paper: train, evaluate, tabulate (resumable)",
+    )
+    p.add_argument("action", choices=("list", "run", "table"),
+                   help="list the experiments; run (or resume) one; table: tabulate finished runs")  # fmt: skip
+    p.add_argument("name", nargs="?", help="experiment name (see `lorm experiment list`)")
+    p.add_argument("--out", default="runs/experiments", help="output folder")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
+    p.add_argument("--total-steps", type=int, help="env steps per run (default: the experiment's)")
+    p.add_argument("--eval-seeds", type=int, nargs="+", default=[10, 11, 12])
+    p.add_argument("--eval-steps", type=int, default=1440)
+    p.add_argument("--num-envs", type=int, help="simulations per training run (default 32)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser(
         "demo", help="evaluate the shipped policy against the reference, with plots and video"

@@ -16,6 +16,7 @@ from lorm.terrain import TerrainConfig
 TASKS = ("fast", "track")
 SYMMETRY_MODES = ("none", "reference", "reference+state-action")
 INIT_MODES = ("rsi", "fsi")
+PUSH_AXES = ("one", "both")
 
 
 @dataclass(frozen=True)
@@ -35,9 +36,13 @@ class RewardWeights:
 @dataclass(frozen=True)
 class PushConfig:
     """External force on the torso (paper "External force"): ``duration`` control steps every
-    ``interval`` steps, starting at step ``start``. With ``random`` each push draws its x and y
-    components uniformly from [-force_x, force_x] and [-force_y, force_y]; else it is (force_x,
-    force_y)."""
+    ``interval`` steps, starting at step ``start``.
+
+    With ``random`` and ``axes="one"`` (the paper's "up to 10N from forward and back, or up to 6N
+    from the left or right") each push is either fore-aft, uniform in [-force_x, force_x], or
+    sideways, uniform in [-force_y, force_y], the axis drawn with equal odds (only axes whose force
+    is not zero). With ``axes="both"`` each push draws both components at once. Without
+    ``random`` every push is exactly (force_x, force_y)."""
 
     force_x: float = 0.0  # [N] paper: up to 10 N fore-aft
     force_y: float = 0.0  # [N] paper: up to 6 N sideways
@@ -45,6 +50,7 @@ class PushConfig:
     duration: int = 8  # [control steps]
     start: int = 100  # [control steps] step of the first push
     random: bool = True
+    axes: str = "one"  # random pushes: "one" axis at a time (the paper's) or "both" together
 
     @property
     def enabled(self) -> bool:
@@ -120,6 +126,7 @@ class LormConfig:
         for f in dataclasses.fields(w):
             positive(f"rewards.{f.name}", getattr(w, f.name), allow_zero=True)
         p = self.pushes
+        choice("pushes.axes", p.axes, PUSH_AXES)
         if p.interval < 1 or p.duration < 0 or p.duration > p.interval or p.start < 0:
             raise ValueError(
                 "pushes need interval >= 1, 0 <= duration <= interval and start >= 0; "

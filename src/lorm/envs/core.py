@@ -168,15 +168,18 @@ class LormBatch:
         active = (k >= 0) & (k % p.interval < p.duration)
         starting = active & (k % p.interval == 0)
         for i in np.flatnonzero(starting):
-            if p.random:
-                rng = self.rngs[i]
-                self.push[i] = (
-                    rng.uniform(-p.force_x, p.force_x),
-                    rng.uniform(-p.force_y, p.force_y),
-                    0.0,
-                )
-            else:
+            if not p.random:
                 self.push[i] = (p.force_x, p.force_y, 0.0)
+                continue
+            rng = self.rngs[i]
+            fx = rng.uniform(-p.force_x, p.force_x)
+            fy = rng.uniform(-p.force_y, p.force_y)
+            if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways, even odds
+                if rng.integers(2) == 0:
+                    fy = 0.0
+                else:
+                    fx = 0.0
+            self.push[i] = (fx, fy, 0.0)
         self.push[~active] = 0.0
         self.xfrc[:, self.index.torso, :3] = self.push
 

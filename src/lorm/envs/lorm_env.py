@@ -81,6 +81,19 @@ class LormEnv(gym.Env):
     diverges (``info["diverged"]``). Truncated after ``max_episode_steps`` (1000). ``info
     ["termination"]`` names the cause.
 
+    ## External Force
+    Off by default. ``pushes=PushConfig(force_x=10, force_y=6)`` (paper "External force") applies
+    a horizontal force at the torso's centre of mass for ``duration`` (8) control steps every
+    ``interval`` (200), the first at step ``start`` (100):
+
+    | option   | meaning                                                                   | unit |
+    |----------|---------------------------------------------------------------------------|------|
+    | random, axes="one" (default) | each push fore-aft, uniform in ±force_x, or sideways, uniform in ±force_y, even odds (the paper's "up to 10N from forward and back, or up to 6N from the left or right") | N |
+    | random, axes="both" | both components drawn at once                                  | N    |
+    | random=False | exactly (force_x, force_y) every push                                 | N    |
+
+    ``info["push_force"]`` is the force (x, y, z) in the world frame acting during the step.
+
     ## Arguments
     ``gymnasium.make("lorm/DarwinOP-v0", config=LormConfig(...))`` or keyword overrides of any
     :class:`LormConfig` field, e.g. ``gymnasium.make("lorm/DarwinOP-v0", task="track")``.

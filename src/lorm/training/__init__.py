@@ -6,6 +6,8 @@ A run folder holds everything needed to continue or reproduce a run::
     RUN/checkpoints/N/       model.zip + obs_norm.npz at N env steps, written then renamed
     RUN/latest.json          which checkpoint is the newest (replaced atomically)
     RUN/tb/                  TensorBoard logs: reward/<term>, episode length, forward speed
+    RUN/progress.csv         the learning curve, one row per update (steps, training wall-clock,
+                             mean episode reward and length, forward speed, samples/s)
     RUN/policy.zip + .json   the final exported policy (see lorm.policies)
 
 ``--resume`` continues from ``latest.json``; a run killed at any moment (even by kill -9) loses at
@@ -13,6 +15,6 @@ most one checkpoint interval and never leaves a half-written checkpoint in use.
 """
 
 from lorm.training.presets import PRESETS, TrainConfig, get_preset
-from lorm.training.train import train
+from lorm.training.train import read_progress, train
 
-__all__ = ["PRESETS", "TrainConfig", "get_preset", "train"]
+__all__ = ["PRESETS", "TrainConfig", "get_preset", "read_progress", "train"]

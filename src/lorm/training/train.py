@@ -19,6 +19,39 @@ from lorm.robot.constants import CONTROL_DT
 from lorm.training.presets import TrainConfig
 from lorm.utils import atomic_write_text, environment_versions
 
+PROGRESS_FIELDS = (
+    "steps", "wall_s", "ep_rew_mean", "ep_len_mean", "forward_speed_mps", "samples_per_s",
+)  # fmt: skip
+
+
+def read_progress(run_dir: Path | str) -> list[dict[str, float]]:
+    """The learning curve of a run (RUN/progress.csv): one row per PPO update, oldest first.
+
+    A last line cut short by a killed run is skipped."""
+    path = Path(run_dir) / "progress.csv"
+    if not path.exists():
+        return []
+    rows = []
+    lines = path.read_text().splitlines()
+    for line in lines[1:]:
+        values = line.split(",")
+        if len(values) != len(PROGRESS_FIELDS):
+            continue
+        try:
+            rows.append({k: float(v) for k, v in zip(PROGRESS_FIELDS, values, strict=True)})
+        except ValueError:
+            continue
+    return rows
+
+
+def _truncate_progress(run_dir: Path, steps: int) -> None:
+    """On resume, drop the curve rows past the checkpoint the run continues from."""
+    kept = [r for r in read_progress(run_dir) if r["steps"] <= steps]
+    lines = [",".join(PROGRESS_FIELDS)] + [
+        ",".join(f"{r[k]:.6g}" for k in PROGRESS_FIELDS) for r in kept
+    ]
+    atomic_write_text(run_dir / "progress.csv", "\n".join(lines) + "\n")
+
 
 def _activation(name: str):
     import torch.nn as nn
@@ -101,8 +134,9 @@ def latest_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
 class ProgressCallback(BaseCallback):
     """Progress bar, reward terms and forward speed to TensorBoard, periodic checkpoints."""
 
-    def __init__(self, run_dir, venv, cfg, start_steps, quiet, eval_hook):
+    def __init__(self, run_dir, venv, cfg, start_steps, quiet, eval_hook, start_wall_s=0.0):
         super().__init__()
+        self.start_wall_s = start_wall_s  # training wall-clock of the run before this process
         self.run_dir, self.venv, self.cfg = run_dir, venv, cfg
         self.next_ckpt = start_steps + cfg.checkpoint_every
         self.quiet, self.eval_hook = quiet, eval_hook
@@ -177,11 +211,19 @@ class ProgressCallback(BaseCallback):
         elapsed = time.time() - self.t0
         sps = (self.num_timesteps - self.start_steps) / max(elapsed, 1e-9)
         self.logger.record("time/samples_per_s", sps)
+        buf = self.model.ep_info_buffer
+        rew = np.mean([e["r"] for e in buf]) if buf else float("nan")
+        length = np.mean([e["l"] for e in buf]) if buf else float("nan")
+        speed = np.mean(self.ep_speeds[-100:]) if self.ep_speeds else float("nan")
+        wall = self.start_wall_s + elapsed - self.timing["eval"]
+        row = (self.num_timesteps, wall, rew, length, speed, sps)
+        path = self.run_dir / "progress.csv"
+        new = not path.exists()
+        with open(path, "a") as fh:  # appended whole lines; read_progress skips a cut-off one
+            if new:
+                fh.write(",".join(PROGRESS_FIELDS) + "\n")
+            fh.write(",".join(f"{v:.6g}" for v in row) + "\n")
         if self.bar is not None:
-            buf = self.model.ep_info_buffer
-            rew = np.mean([e["r"] for e in buf]) if buf else float("nan")
-            length = np.mean([e["l"] for e in buf]) if buf else float("nan")
-            speed = np.mean(self.ep_speeds[-100:]) if self.ep_speeds else float("nan")
             self.bar.set_postfix_str(
                 f"{sps:,.0f} steps/s  ep_rew {rew:.1f}  ep_len {length:.0f}  speed {speed:.3f} m/s"
             )
@@ -240,9 +282,12 @@ def train(
     for stale in (run_dir / "checkpoints").glob(".tmp-*"):  # left by a run killed mid-save
         shutil.rmtree(stale, ignore_errors=True)
     venv = make_vec_env(env_cfg, cfg)
-    start_steps = 0
+    start_steps, start_wall_s = 0, 0.0
     if existing is not None:
         start_steps, ckpt = existing
+        _truncate_progress(run_dir, start_steps)
+        earlier = read_progress(run_dir)
+        start_wall_s = earlier[-1]["wall_s"] if earlier else 0.0
         _load_obs_norm(venv, ckpt / "obs_norm.npz")
         model = PPO.load(
             ckpt / "model.zip", env=venv, device="cpu", tensorboard_log=str(run_dir / "tb")
@@ -259,7 +304,9 @@ def train(
         )  # fmt: skip
     remaining = cfg.total_steps - start_steps
     if remaining > 0:
-        callback = ProgressCallback(run_dir, venv, cfg, start_steps, quiet, eval_hook)
+        callback = ProgressCallback(
+            run_dir, venv, cfg, start_steps, quiet, eval_hook, start_wall_s=start_wall_s
+        )
         model.learn(
             total_timesteps=remaining,
             callback=callback,

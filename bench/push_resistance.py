@@ -1,0 +1,91 @@
+"""The largest push each policy withstands, per direction (paper Table 9, "Max force in x/y-axis").
+
+For each policy and each direction (+x forward, -x backward, +y left, -y right), pushes of a fixed
+force act on the torso for 8 control steps every 200 (the first at step 100: seven pushes in the
+1440-step episode), on plain ground, deterministic actions. Forces rise in steps of --step N from
+--step up to --max-x (fore-aft) or --max-y (sideways); a force counts as withstood when no episode
+of the --seeds start phases falls, and the search along a direction stops at the first force that
+is not withstood.
+
+    python bench/push_resistance.py                               # every shipped policy
+    python bench/push_resistance.py --policies track-slopes --seeds 3
+
+Prints a markdown table (largest force withstood per direction, and the speed under it) and, last,
+one JSON line with every row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+import numpy as np
+
+from lorm.envs.config import PushConfig
+from lorm.evaluation.metrics import compute_metrics
+from lorm.evaluation.runner import run_episode
+from lorm.policies import load_policy, shipped_policies
+from lorm.terrain import TerrainConfig
+
+DIRECTIONS = {"+x (forward)": (1.0, 0.0), "-x (backward)": (-1.0, 0.0),
+              "+y (left)": (0.0, 1.0), "-y (right)": (0.0, -1.0)}  # fmt: skip
+
+
+def withstands(policy, force: tuple[float, float], seeds: list[int], steps: int) -> dict:
+    pushes = PushConfig(force_x=force[0], force_y=force[1], random=False)
+    cfg = dataclasses.replace(
+        policy.env_config, terrain=TerrainConfig("plain"), pushes=pushes, action_noise_std=0.0
+    )
+    metrics = [compute_metrics(run_episode(policy, cfg, steps=steps, seed=s)[0]) for s in seeds]
+    return {
+        "falls": sum(bool(m["fell"]) for m in metrics),
+        "mean_speed_mps": float(np.mean([m["mean_speed_mps"] for m in metrics])),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--policies", nargs="*", help="shipped names or paths (default: all)")
+    parser.add_argument("--seeds", type=int, default=3, help="start phases (seeds 10, 11, ...)")
+    parser.add_argument("--steps", type=int, default=1440)
+    parser.add_argument("--step", type=float, default=2.0, help="force increment [N]")
+    parser.add_argument("--max-x", type=float, default=10.0, help="largest fore-aft force [N]")
+    parser.add_argument("--max-y", type=float, default=6.0, help="largest sideways force [N]")
+    args = parser.parse_args()
+    seeds = list(range(10, 10 + args.seeds))
+    rows = []
+    for name in args.policies or list(shipped_policies()):
+        policy = load_policy(name)
+        row = {"policy": policy.name}
+        for label, (ux, uy) in DIRECTIONS.items():
+            limit = args.max_x if ux else args.max_y
+            best, best_speed = 0.0, None
+            for force in np.arange(args.step, limit + 1e-9, args.step):
+                result = withstands(policy, (ux * force, uy * force), seeds, args.steps)
+                if result["falls"]:
+                    break
+                best, best_speed = float(force), result["mean_speed_mps"]
+            row[label] = {"max_force_n": best, "mean_speed_mps": best_speed}
+        rows.append(row)
+
+    print("| policy | " + " | ".join(DIRECTIONS) + " |")
+    print("|---|" + "---:|" * len(DIRECTIONS))
+    for row in rows:
+        cells = []
+        for label in DIRECTIONS:
+            r = row[label]
+            speed = "" if r["mean_speed_mps"] is None else f" ({r['mean_speed_mps']:.3f} m/s)"
+            cells.append(f"{r['max_force_n']:g} N{speed}")
+        print(f"| {row['policy']} | " + " | ".join(cells) + " |")
+    print(
+        f"\nlargest fixed force withstood ({len(seeds)} episodes of {args.steps} steps each, seven "
+        f"8-step pushes every 200 steps, plain; 0 N: falls at {args.step:g} N already)"
+    )
+    print(json.dumps(rows))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""The experiment registry builds valid configs, and the runner trains, resumes, evaluates and
+tabulates (on a tiny experiment, so that it runs in seconds)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lorm.cli import main
+from lorm.envs.config import LormConfig
+from lorm.experiments import EXPERIMENTS, Experiment, Variant, run_experiment
+from lorm.experiments.registry import Condition
+from lorm.experiments.runner import condition_config, slug, variant_config
+from lorm.training.train import PROGRESS_FIELDS, read_progress
+
+TINY_TRAIN = {"num_envs": 8, "n_steps": 128, "batch_size": 512, "checkpoint_every": 1024}
+
+
+@pytest.mark.parametrize("name", list(EXPERIMENTS))
+def test_every_experiment_builds_valid_configs(name):
+    exp = EXPERIMENTS[name]
+    assert exp.variants and exp.conditions and exp.metrics
+    labels = [v.label for v in exp.variants]
+    assert len(set(labels)) == len(labels) and len({slug(x) for x in labels}) == len(labels)
+    columns = {f"{m}@{c.label}" for c in exp.conditions for m in exp.metrics}
+    for variant in exp.variants:
+        cfg = variant_config(exp, variant)  # raises on a bad field or value
+        assert isinstance(cfg, LormConfig)
+        for condition in exp.conditions:
+            evaluated = condition_config(cfg, condition)
+            assert evaluated.action_noise_std == condition.env.get("action_noise_std", 0.0)
+        for key in variant.paper:  # every paper value lands in a column of the table
+            assert (key if "@" in key else f"{key}@{exp.conditions[0].label}") in columns
+
+
+def test_training_runs_use_the_paper_noise_unless_the_variant_sets_it():
+    exp = EXPERIMENTS["table5-noise"]
+    assert [variant_config(exp, v).action_noise_std for v in exp.variants] == [0.0, 0.01]
+    assert variant_config(EXPERIMENTS["fig9-rsi-fsi"], Variant("x")).action_noise_std == 0.01
+
+
+def test_progress_reader_skips_a_line_cut_by_a_kill(tmp_path):
+    header = ",".join(PROGRESS_FIELDS)
+    (tmp_path / "progress.csv").write_text(f"{header}\n4096,10,1.5,100,0.1,4000\n8192,20,2.")
+    rows = read_progress(tmp_path)
+    assert rows == [dict(zip(PROGRESS_FIELDS, [4096, 10, 1.5, 100, 0.1, 4000], strict=True))]
+
+
+@pytest.fixture
+def tiny_experiment(monkeypatch):
+    exp = Experiment(
+        name="tiny",
+        paper="test",
+        question="does the runner work end to end?",
+        base={"max_episode_steps": 50},
+        variants=(Variant("RSI", {"init": "rsi"}, {"mean_speed_mps": 0.1}), Variant("FSI", {"init": "fsi"})),
+        conditions=(Condition("plain"), Condition("pushed", {"pushes": EXPERIMENTS["table5-noise"].conditions[1].env["pushes"]})),
+        metrics=("mean_speed_mps", "falls"),
+        curves=("ep_rew_mean", "ep_len_mean"),
+        total_steps=1024,
+    )  # fmt: skip
+    monkeypatch.setitem(EXPERIMENTS, "tiny", exp)
+    return exp
+
+
+def test_runner_trains_evaluates_tabulates_and_skips_finished_runs(
+    tiny_experiment, tmp_path, monkeypatch
+):
+    kw = dict(seeds=[0], eval_seeds=[1, 2], eval_steps=30, train_overrides=TINY_TRAIN, quiet=True)
+    results = run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
+    root = tmp_path / "tiny"
+    for label in ("RSI", "FSI"):
+        run = root / label / "seed0"
+        assert (run / "policy.zip").exists() and (run / "eval.json").exists()
+        assert len(read_progress(run)) == 1  # 1024 steps = one update of 8 x 128
+    rows = {r["variant"]: r for r in results["rows"]}
+    assert rows["RSI"]["episodes@plain"] == 2 and rows["FSI"]["episodes@pushed"] == 2
+    assert rows["RSI"]["paper"] == {"mean_speed_mps@plain": 0.1}
+    assert 0 <= rows["FSI"]["falls@plain"] <= 2
+    assert rows["RSI"]["mean_speed_mps@plain"] is not None and rows["RSI"]["train_wall_s"] > 0
+    saved = json.loads((root / "results.json").read_text())
+    assert saved["rows"] == json.loads(json.dumps(results["rows"]))
+    md = (root / "results.md").read_text()
+    assert "| RSI | 1 |" in md and "(paper 0.100)" in md
+    assert (root / "curves.png").stat().st_size > 1000
+
+    # Run again: nothing is trained or evaluated a second time.
+    import lorm.evaluation.runner
+    import lorm.training
+
+    def fail(*a, **k):
+        raise AssertionError("a finished run was redone")
+
+    monkeypatch.setattr(lorm.training, "train", fail)
+    monkeypatch.setattr(lorm.evaluation.runner, "run_episode", fail)
+    again = run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
+    assert again["rows"] == results["rows"]
+
+
+def test_table_skips_runs_that_are_not_trained(tiny_experiment, tmp_path):
+    lines = []
+    results = run_experiment("tiny", tmp_path, train_only_missing=True, log=lines.append)
+    assert all(r["runs"] == 0 for r in results["rows"])
+    assert sum("not trained, skipped" in line for line in lines) == 2
+
+
+def test_cli_lists_experiments_and_rejects_unknown_ones(capsys):
+    assert main(["experiment", "list"]) == 0
+    out = capsys.readouterr().out
+    assert all(name in out for name in EXPERIMENTS)
+    assert main(["experiment", "run", "fig99"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown experiment 'fig99'" in err and "table4-symmetry" in err
+    assert main(["experiment", "run"]) == 2
