@@ -1,8 +1,8 @@
 """The largest push each policy withstands, per direction (paper Table 9, "Max force in x/y-axis").
 
 For each policy and each direction (+x forward, -x backward, +y left, -y right), pushes of a fixed
-force act on the torso for 8 control steps every 200 (the first at step 100: seven pushes in the
-1440-step episode), on plain ground, deterministic actions. Forces rise in steps of --step N from
+force act on the torso for --duration (8) control steps every 200 (the first at step 100: seven
+pushes in the 1440-step episode), on plain ground, deterministic actions. Forces rise in steps of --step N from
 --step up to --max-x (fore-aft) or --max-y (sideways); a force counts as withstood when no episode
 of the --seeds start phases falls, and the search along a direction stops at the first force that
 is not withstood.
@@ -32,8 +32,10 @@ DIRECTIONS = {"+x (forward)": (1.0, 0.0), "-x (backward)": (-1.0, 0.0),
               "+y (left)": (0.0, 1.0), "-y (right)": (0.0, -1.0)}  # fmt: skip
 
 
-def withstands(policy, force: tuple[float, float], seeds: list[int], steps: int) -> dict:
-    pushes = PushConfig(force_x=force[0], force_y=force[1], random=False)
+def withstands(
+    policy, force: tuple[float, float], seeds: list[int], steps: int, duration: int = 8
+) -> dict:
+    pushes = PushConfig(force_x=force[0], force_y=force[1], random=False, duration=duration)
     cfg = dataclasses.replace(
         policy.env_config, terrain=TerrainConfig("plain"), pushes=pushes, action_noise_std=0.0
     )
@@ -54,6 +56,9 @@ def main() -> None:
     parser.add_argument("--step", type=float, default=2.0, help="force increment [N]")
     parser.add_argument("--max-x", type=float, default=10.0, help="largest fore-aft force [N]")
     parser.add_argument("--max-y", type=float, default=6.0, help="largest sideways force [N]")
+    parser.add_argument(
+        "--duration", type=int, default=8, help="control steps of 32 ms per push (default 8)"
+    )
     args = parser.parse_args()
     seeds = list(range(10, 10 + args.seeds))
     rows = []
@@ -64,7 +69,8 @@ def main() -> None:
             limit = args.max_x if ux else args.max_y
             best, best_speed = 0.0, None
             for force in np.arange(args.step, limit + 1e-9, args.step):
-                result = withstands(policy, (ux * force, uy * force), seeds, args.steps)
+                force_xy = (ux * force, uy * force)
+                result = withstands(policy, force_xy, seeds, args.steps, args.duration)
                 if result["falls"]:
                     break
                 best, best_speed = float(force), result["mean_speed_mps"]
@@ -81,8 +87,9 @@ def main() -> None:
             cells.append(f"{r['max_force_n']:g} N{speed}")
         print(f"| {row['policy']} | " + " | ".join(cells) + " |")
     print(
-        f"\nlargest fixed force withstood ({len(seeds)} episodes of {args.steps} steps each, seven "
-        f"8-step pushes every 200 steps, plain; 0 N: falls at {args.step:g} N already)"
+        f"\nlargest fixed force withstood ({len(seeds)} episodes of {args.steps} steps each, a push "
+        f"of {args.duration} steps ({args.duration * 32} ms) every 200 steps from step 100, plain; "
+        f"0 N: falls at {args.step:g} N already)"
     )
     print(json.dumps(rows))
 

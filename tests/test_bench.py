@@ -43,3 +43,14 @@ def test_last_line_is_the_json_summary(capsys):
     assert all(summary[k] > 0 for k in summary)
     assert summary["ratio"] == round(summary["ratio"], 4)
     assert any("bit-identical: True" in line for line in lines)
+
+
+def test_push_resistance_runs_pushed_episodes(tiny_policy):
+    import push_resistance
+
+    from lorm.policies import load_policy
+
+    policy = load_policy(tiny_policy)
+    result = push_resistance.withstands(policy, (2.0, 0.0), seeds=[0, 1], steps=120, duration=4)
+    assert set(result) == {"falls", "mean_speed_mps"}
+    assert 0 <= result["falls"] <= 2 and np.isfinite(result["mean_speed_mps"])
