@@ -126,7 +126,7 @@ def _column(exp: Experiment, key: str) -> str:
 _PERCENT = {"relative_deviation", "tracking_accuracy"}
 
 
-def format_markdown(exp: Experiment, rows: list[dict]) -> str:
+def format_markdown(exp: Experiment, rows: list[dict], eval_steps: int = EVAL_STEPS) -> str:
     columns = [f"{m}@{c.label}" for c in exp.conditions for m in exp.metrics]
 
     def fmt(key: str, value) -> str:
@@ -158,11 +158,12 @@ def format_markdown(exp: Experiment, rows: list[dict]) -> str:
             cells.append(cell)
         wall = "-" if row["train_wall_s"] is None else f"{row['train_wall_s'] / 60:.1f}"
         lines.append(f"| {row['variant']} | {row['runs']} | " + " | ".join(cells) + f" | {wall} |")
-    episodes = {row[f"episodes@{c.label}"] for row in rows for c in exp.conditions}
+    counts = sorted({row[f"episodes@{c.label}"] for row in rows for c in exp.conditions})
+    per_cell = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     lines += [
         "",
-        f"Means over training runs and evaluation episodes ({sorted(episodes)} episodes per cell, "
-        f"{EVAL_STEPS} control steps each unless told otherwise, deterministic actions).",
+        f"Means over training runs and evaluation episodes ({per_cell} episodes per cell, "
+        f"{eval_steps} control steps each, deterministic actions).",
     ]
     return "\n".join(lines) + "\n"
 
@@ -270,9 +271,7 @@ def run_experiment(
     }
     root.mkdir(parents=True, exist_ok=True)
     atomic_write_text(root / "results.json", json.dumps(results, indent=1, default=str))
-    markdown = format_markdown(exp, rows).replace(
-        f"{EVAL_STEPS} control steps each", f"{eval_steps} control steps each"
-    )
+    markdown = format_markdown(exp, rows, eval_steps)
     atomic_write_text(root / "results.md", markdown)
     plot_curves(exp, curves, root / "curves.png")
     results["markdown"] = markdown
