@@ -124,6 +124,15 @@ def _column(exp: Experiment, key: str) -> str:
 
 
 _PERCENT = {"relative_deviation", "tracking_accuracy"}
+_HEADERS = {
+    "mean_speed_mps": "speed (m/s)",
+    "distance_per_step_m": "distance per step (m)",
+    "relative_deviation": "relative deviation",
+    "tracking_accuracy": "tracking accuracy",
+    "max_lateral_deviation_m": "max lateral deviation (m)",
+    "max_heading_deviation_deg": "max heading deviation (deg)",
+    "falls": "falls",
+}
 
 
 def format_markdown(exp: Experiment, rows: list[dict], eval_steps: int = EVAL_STEPS) -> str:
@@ -137,11 +146,12 @@ def format_markdown(exp: Experiment, rows: list[dict], eval_steps: int = EVAL_ST
             return str(int(value))
         if metric in _PERCENT:
             return f"{100 * value:.1f} %"
-        return f"{value:.3f}"
+        return f"{value:.4f}" if metric == "distance_per_step_m" else f"{value:.3f}"
 
     def header(key: str) -> str:
         metric, condition = key.split("@")
-        return metric if len(exp.conditions) == 1 else f"{metric} ({condition})"
+        name = _HEADERS.get(metric, metric)
+        return name if len(exp.conditions) == 1 else f"{name}, {condition}"
 
     lines = [
         f"**{exp.name}** ({exp.paper}): {exp.question}",
