@@ -113,3 +113,15 @@ def test_cli_lists_experiments_and_rejects_unknown_ones(capsys):
     err = capsys.readouterr().err
     assert "unknown experiment 'fig99'" in err and "table4-symmetry" in err
     assert main(["experiment", "run"]) == 2
+
+
+def test_cli_runs_a_real_experiment_at_a_tiny_scale(tmp_path, capsys):
+    argv = ["experiment", "run", "fig9-rsi-fsi", "--out", str(tmp_path), "--total-steps", "1024",
+            "--num-envs", "8", "--eval-seeds", "1", "--eval-steps", "20", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| RSI | 1 |" in out and "| FSI | 1 |" in out
+    assert (tmp_path / "fig9-rsi-fsi" / "FSI" / "seed0" / "policy.zip").exists()
+    table = ["experiment", "table", "fig9-rsi-fsi", "--out", str(tmp_path),
+             "--total-steps", "1024", "--eval-seeds", "1", "--eval-steps", "20"]  # fmt: skip
+    assert main(table) == 0 and "| FSI | 1 |" in capsys.readouterr().out
