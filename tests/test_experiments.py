@@ -3,6 +3,7 @@ tabulates (on a tiny experiment, so that it runs in seconds)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -96,6 +97,31 @@ def test_runner_trains_evaluates_tabulates_and_skips_finished_runs(
     monkeypatch.setattr(lorm.evaluation.runner, "run_episode", fail)
     again = run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
     assert again["rows"] == results["rows"]
+
+
+def test_an_identical_run_of_another_experiment_is_reused(tiny_experiment, tmp_path, monkeypatch):
+    kw = dict(seeds=[0], eval_seeds=[1], eval_steps=20, train_overrides=TINY_TRAIN, quiet=True)
+    run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
+    twin = dataclasses.replace(
+        tiny_experiment, name="tiny-twin",
+        variants=(Variant("random start", {"init": "rsi"}), Variant("phase 3 noise", {"action_noise_std": 0.02})),
+    )  # fmt: skip
+    monkeypatch.setitem(EXPERIMENTS, "tiny-twin", twin)
+    import lorm.training
+
+    trained = []
+    real_train = lorm.training.train
+    monkeypatch.setattr(
+        lorm.training, "train", lambda *a, **k: trained.append(a[2]) or real_train(*a, **k)
+    )
+    lines = []
+    run_experiment("tiny-twin", tmp_path, log=lines.append, **kw)
+    assert any("reusing the identical run" in line and "RSI" in line for line in lines)
+    assert trained == [tmp_path / "tiny-twin" / "phase_3_noise" / "seed0"]  # only the new config
+    copied = tmp_path / "tiny-twin" / "random_start" / "seed0"
+    assert (copied / "policy.zip").read_bytes() == (
+        tmp_path / "tiny" / "RSI" / "seed0" / "policy.zip"
+    ).read_bytes()
 
 
 def test_table_skips_runs_that_are_not_trained(tiny_experiment, tmp_path):

@@ -9,7 +9,9 @@ Layout of the output folder (``OUT/NAME/``)::
 
 Every step is resumable: a killed experiment, run again with the same command, continues the
 unfinished training run from its last checkpoint and skips what is done. Files are written
-atomically.
+atomically. Training is deterministic for a given config and seed, so a run whose env and training
+configs equal those of a finished run of another experiment in the same ``OUT`` is copied from it
+instead of trained again (the default config appears in several experiments).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -215,6 +218,30 @@ def plot_curves(exp: Experiment, curves: dict[str, list[list[dict]]], out: Path)
     return out
 
 
+def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None:
+    """A finished run folder under ``out`` (any experiment) trained with exactly these configs."""
+    from lorm.envs.config import config_to_dict
+    from lorm.training.train import latest_checkpoint
+
+    wanted = json.loads(
+        json.dumps(
+            {"env": config_to_dict(env_cfg), "train": dataclasses.asdict(train_cfg)}, default=str
+        )
+    )
+    for config_path in sorted(out.glob(f"*/*/seed{train_cfg.seed}/config.json")):
+        run = config_path.parent
+        try:
+            saved = json.loads(config_path.read_text())
+        except (OSError, json.JSONDecodeError):
+            continue
+        if {"env": saved.get("env"), "train": saved.get("train")} != wanted:
+            continue
+        latest = latest_checkpoint(run) if (run / "latest.json").exists() else None
+        if latest and latest[0] >= train_cfg.total_steps and (run / "policy.zip").exists():
+            return run
+    return None
+
+
 def run_experiment(
     name: str,
     out: Path | str,
@@ -249,16 +276,26 @@ def run_experiment(
             if train_only_missing:
                 log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: not trained, skipped")
                 continue
-            state = "resuming" if done else "training"
-            log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: {state} to {steps:,} steps")
             cfg = get_preset(
                 "fast",
                 **{"total_steps": steps, "seed": seed, **(train_overrides or {})},
             )
-            train(
-                variant_config(exp, variant), cfg, run_dir, resume=done is not None, quiet=quiet,
-                command=["lorm", "experiment", "run", exp.name],
-            )  # fmt: skip
+            env_cfg = variant_config(exp, variant)
+            twin = None if done else find_finished_twin(Path(out), env_cfg, cfg)
+            if twin is not None:
+                # Training is deterministic for a given config and seed (the same run gives the
+                # same policy), so an identical finished run of another experiment is reused.
+                log(
+                    f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: reusing the identical run {twin}"
+                )
+                shutil.copytree(twin, run_dir, ignore=shutil.ignore_patterns("eval.json", ".tmp-*"))
+            else:
+                state = "resuming" if done else "training"
+                log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: {state} to {steps:,} steps")
+                train(
+                    env_cfg, cfg, run_dir, resume=done is not None, quiet=quiet,
+                    command=["lorm", "experiment", "run", exp.name],
+                )  # fmt: skip
         log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: evaluating")
         result = evaluate_run(run_dir, exp, eval_seeds, eval_steps)
         progress = read_progress(run_dir)
