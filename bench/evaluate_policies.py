@@ -14,24 +14,16 @@ Prints a markdown table (mean over seeds; falls counted) and, last, one JSON lin
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 
-from lorm.envs.config import PushConfig
 from lorm.evaluation.metrics import aggregate, compute_metrics
 from lorm.evaluation.runner import run_episode
+from lorm.experiments.registry import ROBUSTNESS_CONDITIONS
+from lorm.experiments.runner import condition_config
 from lorm.policies import load_policy, shipped_policies
 from lorm.reference.record import evaluate_engine
-from lorm.terrain import TerrainConfig
 
-CONDITIONS = {
-    "plain": (TerrainConfig("plain"), PushConfig()),
-    "slope-up 0.1": (TerrainConfig("slope-up", angle=0.1), PushConfig()),
-    "slope-down 0.1": (TerrainConfig("slope-down", angle=0.1), PushConfig()),
-    "slopes 0.1": (TerrainConfig("slopes", angle=0.1), PushConfig()),
-    "uneven 2 cm": (TerrainConfig("uneven", amplitude=0.02), PushConfig()),
-    "pushes 10/6 N": (TerrainConfig("plain"), PushConfig(force_x=10.0, force_y=6.0)),
-}
+CONDITIONS = {c.label: c for c in ROBUSTNESS_CONDITIONS}
 
 
 def _row(name: str, condition: str, metrics: list[dict]) -> dict:
@@ -65,22 +57,19 @@ def main() -> None:
     conditions = args.conditions or list(CONDITIONS)
     rows = []
     for condition in conditions:
-        terrain, pushes = CONDITIONS[condition]
-        if not pushes.enabled:  # the open-loop engine is deterministic and takes no pushes
+        env = CONDITIONS[condition].env
+        if not env["pushes"].enabled:  # the open-loop engine is deterministic and takes no pushes
             rows.append(
                 _row(
                     "reference",
                     condition,
-                    [compute_metrics(evaluate_engine(terrain, steps=args.steps))],
+                    [compute_metrics(evaluate_engine(env["terrain"], steps=args.steps))],
                 )
             )
     for name in args.policies or list(shipped_policies()):
         policy = load_policy(name)
         for condition in conditions:
-            terrain, pushes = CONDITIONS[condition]
-            cfg = dataclasses.replace(
-                policy.env_config, terrain=terrain, pushes=pushes, action_noise_std=0.0
-            )
+            cfg = condition_config(policy.env_config, CONDITIONS[condition])
             metrics = [
                 compute_metrics(
                     run_episode(policy, cfg, steps=args.steps, seed=s, label=policy.name)[0]

@@ -58,6 +58,26 @@ class Experiment:
     total_steps: int = 1_500_000  # env steps per training run
 
 
+NO_PUSHES = PushConfig()
+
+
+def _on(label: str, terrain: TerrainConfig, pushes: PushConfig = NO_PUSHES) -> Condition:
+    """An evaluation on ``terrain`` with ``pushes`` (none unless given) instead of the trained ones."""
+    return Condition(label, {"terrain": terrain, "pushes": pushes})
+
+
+# The paper's robustness evaluations (Tables 7-9): slopes of 0.1 rad, the slope series, 2 cm uneven
+# ground, and pushes on plain. Also used by bench/evaluate_policies.py.
+ROBUSTNESS_CONDITIONS: tuple[Condition, ...] = (
+    _on("plain", TerrainConfig("plain")),
+    _on("slope-up 0.1", TerrainConfig("slope-up", angle=0.1)),
+    _on("slope-down 0.1", TerrainConfig("slope-down", angle=0.1)),
+    _on("slopes 0.1", TerrainConfig("slopes", angle=0.1)),
+    _on("uneven 2 cm", TerrainConfig("uneven", amplitude=0.02)),
+    _on("pushes 10/6 N", TerrainConfig("plain"), PAPER_PUSHES),
+)
+
+
 def _weights(imitation: float) -> RewardWeights:
     return RewardWeights(imitation=imitation, task=round(1.0 - imitation, 10))
 
@@ -186,28 +206,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                     {"mean_speed_mps@uneven 2 cm": 0.453, "mean_speed_mps@pushes 10/6 N": 0.363},
                 ),
             ),
-            conditions=(
-                Condition("plain", {"terrain": TerrainConfig("plain"), "pushes": PushConfig()}),
-                Condition(
-                    "slope-up 0.1",
-                    {"terrain": TerrainConfig("slope-up", angle=0.1), "pushes": PushConfig()},
-                ),
-                Condition(
-                    "slope-down 0.1",
-                    {"terrain": TerrainConfig("slope-down", angle=0.1), "pushes": PushConfig()},
-                ),
-                Condition(
-                    "slopes 0.1",
-                    {"terrain": TerrainConfig("slopes", angle=0.1), "pushes": PushConfig()},
-                ),
-                Condition(
-                    "uneven 2 cm",
-                    {"terrain": TerrainConfig("uneven", amplitude=0.02), "pushes": PushConfig()},
-                ),
-                Condition(
-                    "pushes 10/6 N", {"terrain": TerrainConfig("plain"), "pushes": PAPER_PUSHES}
-                ),
-            ),
+            conditions=ROBUSTNESS_CONDITIONS,
             metrics=("mean_speed_mps", "tracking_accuracy", "max_heading_deviation_deg", "falls"),
             total_steps=2_500_000,
         ),
