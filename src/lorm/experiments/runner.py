@@ -218,10 +218,20 @@ def plot_curves(exp: Experiment, curves: dict[str, list[list[dict]]], out: Path)
     return out
 
 
+def finished_steps(run_dir: Path, total_steps: int) -> tuple[bool, int | None]:
+    """(whether the run reached ``total_steps`` and exported its policy, its latest checkpoint's
+    steps or None when it has none)."""
+    from lorm.training.train import latest_checkpoint
+
+    latest = latest_checkpoint(run_dir) if (run_dir / "latest.json").exists() else None
+    steps = None if latest is None else latest[0]
+    done = steps is not None and steps >= total_steps and (run_dir / "policy.zip").exists()
+    return done, steps
+
+
 def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None:
     """A finished run folder under ``out`` (any experiment) trained with exactly these configs."""
     from lorm.envs.config import config_to_dict
-    from lorm.training.train import latest_checkpoint
 
     wanted = json.loads(
         json.dumps(
@@ -236,8 +246,7 @@ def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None
             continue
         if {"env": saved.get("env"), "train": saved.get("train")} != wanted:
             continue
-        latest = latest_checkpoint(run) if (run / "latest.json").exists() else None
-        if latest and latest[0] >= train_cfg.total_steps and (run / "policy.zip").exists():
+        if finished_steps(run, train_cfg.total_steps)[0]:
             return run
     return None
 
@@ -260,7 +269,6 @@ def run_experiment(
     runs are evaluated and tabulated. Returns the results dict written to results.json.
     """
     from lorm.training import get_preset, read_progress, train
-    from lorm.training.train import latest_checkpoint
 
     exp = get_experiment(name)
     root = Path(out) / exp.name
@@ -270,8 +278,8 @@ def run_experiment(
     curves: dict[str, list[list[dict]]] = {}
     for k, (variant, seed) in enumerate(jobs, 1):
         run_dir = root / slug(variant.label) / f"seed{seed}"
-        done = latest_checkpoint(run_dir) if (run_dir / "latest.json").exists() else None
-        finished = done is not None and done[0] >= steps and (run_dir / "policy.zip").exists()
+        finished, checkpoint_steps = finished_steps(run_dir, steps)
+        resume = checkpoint_steps is not None
         if not finished:
             if train_only_missing:
                 log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: not trained, skipped")
@@ -281,7 +289,7 @@ def run_experiment(
                 **{"total_steps": steps, "seed": seed, **(train_overrides or {})},
             )
             env_cfg = variant_config(exp, variant)
-            twin = None if done else find_finished_twin(Path(out), env_cfg, cfg)
+            twin = None if resume else find_finished_twin(Path(out), env_cfg, cfg)
             if twin is not None:
                 # Training is deterministic for a given config and seed (the same run gives the
                 # same policy), so an identical finished run of another experiment is reused.
@@ -290,10 +298,10 @@ def run_experiment(
                 )
                 shutil.copytree(twin, run_dir, ignore=shutil.ignore_patterns("eval.json", ".tmp-*"))
             else:
-                state = "resuming" if done else "training"
+                state = "resuming" if resume else "training"
                 log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: {state} to {steps:,} steps")
                 train(
-                    env_cfg, cfg, run_dir, resume=done is not None, quiet=quiet,
+                    env_cfg, cfg, run_dir, resume=resume, quiet=quiet,
                     command=["lorm", "experiment", "run", exp.name],
                 )  # fmt: skip
         log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: evaluating")

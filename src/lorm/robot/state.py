@@ -30,13 +30,8 @@ def quat_to_euler(quat: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def to_heading_frame(vec: np.ndarray, yaw: np.ndarray) -> np.ndarray:
-    """Rotate world (..., 3) vectors by -yaw about z."""
-    return _rotate_by_minus_yaw(vec, np.cos(yaw), np.sin(yaw))
-
-
-def _rotate_by_minus_yaw(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """to_heading_frame with cos(yaw), sin(yaw) computed once for several vectors."""
+def to_heading_frame(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Rotate world (..., 3) vectors by -yaw about z, given c = cos(yaw) and s = sin(yaw)."""
     out = np.empty_like(vec)
     out[..., 0] = c * vec[..., 0] + s * vec[..., 1]
     out[..., 1] = -s * vec[..., 0] + c * vec[..., 1]
@@ -66,7 +61,7 @@ def robot_state(
     # The three vectors expressed in the heading frame, rotated together: (N, 3 vectors, 3).
     world = np.stack([base - ankle_pos.mean(axis=1), qvel[:, 0:3], com - base], axis=1)
     c, s = np.cos(euler[:, 2])[:, None], np.sin(euler[:, 2])[:, None]
-    heading = _rotate_by_minus_yaw(world, c, s)
+    heading = to_heading_frame(world, c, s)
     heading[:, 0, 2] = base[:, 2] - ground_height
     ang_vel = qvel[:, 3:6]  # free-joint angular velocity is expressed in the body frame
     return np.concatenate(

@@ -44,13 +44,17 @@ def read_progress(run_dir: Path | str) -> list[dict[str, float]]:
     return rows
 
 
+def _progress_line(values) -> str:
+    """One line of progress.csv (``values`` in PROGRESS_FIELDS order)."""
+    return ",".join(f"{v:.6g}" for v in values) + "\n"
+
+
 def _truncate_progress(run_dir: Path, steps: int) -> None:
     """On resume, drop the curve rows past the checkpoint the run continues from."""
     kept = [r for r in read_progress(run_dir) if r["steps"] <= steps]
-    lines = [",".join(PROGRESS_FIELDS)] + [
-        ",".join(f"{r[k]:.6g}" for k in PROGRESS_FIELDS) for r in kept
-    ]
-    atomic_write_text(run_dir / "progress.csv", "\n".join(lines) + "\n")
+    text = ",".join(PROGRESS_FIELDS) + "\n"
+    text += "".join(_progress_line(r[k] for k in PROGRESS_FIELDS) for r in kept)
+    atomic_write_text(run_dir / "progress.csv", text)
 
 
 def _activation(name: str):
@@ -222,7 +226,7 @@ class ProgressCallback(BaseCallback):
         with open(path, "a") as fh:  # appended whole lines; read_progress skips a cut-off one
             if new:
                 fh.write(",".join(PROGRESS_FIELDS) + "\n")
-            fh.write(",".join(f"{v:.6g}" for v in row) + "\n")
+            fh.write(_progress_line(row))
         if self.bar is not None:
             self.bar.set_postfix_str(
                 f"{sps:,.0f} steps/s  ep_rew {rew:.1f}  ep_len {length:.0f}  speed {speed:.3f} m/s"
