@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
-from lorm.envs.core import ACT_DIM, OBS_DIM
+from lorm.envs.core import ACT_DIM, observation_size
 from lorm.utils import atomic_write_text
 
 FORMAT_VERSION = 1
@@ -39,7 +39,7 @@ def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: 
     tmp.replace(out)
     meta = {
         "format_version": FORMAT_VERSION,
-        "obs_dim": OBS_DIM,
+        "obs_dim": observation_size(env_cfg),
         "act_dim": ACT_DIM,
         "env_config": config_to_dict(env_cfg),
         "obs_norm": norm,
@@ -50,7 +50,8 @@ def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: 
 
 
 class Policy:
-    """A loaded policy: ``policy(obs) -> actions`` for (N, 71) observations, deterministic."""
+    """A loaded policy: ``policy(obs) -> actions`` for (N, 71) observations (74 for task
+    "command"), deterministic."""
 
     def __init__(self, path: Path, model, meta: dict):
         self.path, self.model, self.meta = path, model, meta
@@ -104,10 +105,16 @@ def load_policy(name_or_path: str | Path) -> Policy:
         raise ValueError(
             f"policy {path} has format version {meta.get('format_version')}; expected {FORMAT_VERSION}"
         )
-    if meta.get("obs_dim") != OBS_DIM or meta.get("act_dim") != ACT_DIM:
+    try:
+        env_config = config_from_dict(meta["env_config"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"policy metadata {meta_path} has no valid env_config: {exc}") from exc
+    obs_dim = observation_size(env_config)
+    if meta.get("obs_dim") != obs_dim or meta.get("act_dim") != ACT_DIM:
         raise ValueError(
             f"policy {path} was made for observations of size {meta.get('obs_dim')} and actions of "
-            f"size {meta.get('act_dim')}; this environment has {OBS_DIM} and {ACT_DIM}"
+            f"size {meta.get('act_dim')}; its environment ({env_config.task}) has {obs_dim} and "
+            f"{ACT_DIM}"
         )
     if not zipfile.is_zipfile(path):
         raise ValueError(f"policy file {path} is corrupt (not a zip archive)")
@@ -117,9 +124,9 @@ def load_policy(name_or_path: str | Path) -> Policy:
         raise ValueError(f"policy file {path} could not be loaded: {exc}") from exc
     obs_shape = model.observation_space.shape
     act_shape = model.action_space.shape
-    if obs_shape != (OBS_DIM,) or act_shape != (ACT_DIM,):
+    if obs_shape != (obs_dim,) or act_shape != (ACT_DIM,):
         raise ValueError(
             f"policy {path} expects observations {obs_shape} and actions {act_shape}; this "
-            f"environment has ({OBS_DIM},) and ({ACT_DIM},)"
+            f"environment has ({obs_dim},) and ({ACT_DIM},)"
         )
     return Policy(path, model, meta)

@@ -9,14 +9,17 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from lorm.robot.servo import SERVO_MODELS
 from lorm.symmetry import MIRROR_MODES
 from lorm.terrain import TerrainConfig
 
-TASKS = ("fast", "track")
+TASKS = ("fast", "track", "command")
 SYMMETRY_MODES = ("none", "reference", "reference+state-action")
 INIT_MODES = ("rsi", "fsi")
 PUSH_AXES = ("one", "both")
+COMMAND_REFERENCES = ("grid", "fixed")
 
 
 @dataclass(frozen=True)
@@ -57,11 +60,172 @@ class PushConfig:
         return self.force_x != 0.0 or self.force_y != 0.0
 
 
+def _tuple(obj, name: str, length: int | None = None) -> None:
+    """Store a list given for a tuple field (JSON, TOML) as a tuple; check its length."""
+    value = getattr(obj, name)
+    if isinstance(value, list):
+        value = tuple(value)
+        object.__setattr__(obj, name, value)
+    if value is not None and length is not None:
+        if not isinstance(value, tuple) or len(value) != length:
+            raise ValueError(f"{name} must be a list of {length} numbers; got {value!r}")
+
+
+def _range(obj, name: str, lo: float, hi: float) -> None:
+    """A (low, high) field: finite, low <= high, both inside [lo, hi]."""
+    _tuple(obj, name, 2)
+    a, b = getattr(obj, name)
+    if not all(isinstance(v, int | float) and np.isfinite(v) for v in (a, b)):
+        raise ValueError(f"{name} must be two finite numbers; got {(a, b)!r}")
+    if not lo <= a <= b <= hi:
+        raise ValueError(f"{name} must be (low, high) with {lo} <= low <= high <= {hi}; got {(a, b)!r}")
+
+
+@dataclass(frozen=True)
+class CommandConfig:
+    """Velocity commands of task ``command`` (v_x, v_y [m/s] in the heading frame, ω_z [rad/s]).
+
+    Training draws a command at every reset and again every ``resample_min``-``resample_max``
+    control steps: all zero with odds ``zero_prob`` (stand: the engine marches in place), else v_x
+    uniform in ``vx_range`` and, each with its own odds, v_y uniform in ``vy_range`` and ω_z uniform
+    in ``wz_range`` (zero otherwise). Evaluation holds ``fixed`` or follows ``schedule`` (rows of
+    time [s], v_x, v_y, ω_z; each row holds until the next).
+
+    The reward of the command (paper Eq. 21's form, one term per axis) is
+    ``vx_weight exp(-vx_scale (dx - v_x dt)²) + vy_weight exp(-((v̄_y - v_y) / vy_sigma)²)
+    + wz_weight exp(-((ω̄_z - ω_z) / wz_sigma)²)``, dx the torso's forward step in its heading frame
+    over one control step dt, v̄_y and ω̄_z averaged over the last gait cycle (the body sways
+    sideways and yaws within a cycle).
+    """
+
+    vx_range: tuple[float, float] = (0.0, 0.6)  # [m/s]
+    vy_range: tuple[float, float] = (-0.1, 0.1)  # [m/s], positive = left
+    wz_range: tuple[float, float] = (-0.5, 0.5)  # [rad/s], positive = counter-clockwise
+    zero_prob: float = 0.1  # odds that a draw is the zero command
+    lateral_prob: float = 0.3  # odds that a draw has a non-zero v_y
+    turn_prob: float = 0.4  # odds that a draw has a non-zero ω_z
+    resample_min: int = 100  # [control steps]
+    resample_max: int = 300  # [control steps]
+    fixed: tuple[float, float, float] | None = None  # hold this command (evaluation)
+    schedule: tuple[tuple[float, float, float, float], ...] = ()  # (t [s], v_x, v_y, ω_z) rows
+    reference: str = "grid"  # "grid": the engine's cycle for the command; "fixed": the paper's one
+    vx_scale: float = 1e5  # [1/m²] Eq. 21's 1e5
+    vy_sigma: float = 0.05  # [m/s]
+    wz_sigma: float = 0.15  # [rad/s]
+    vx_weight: float = 0.5
+    vy_weight: float = 0.25
+    wz_weight: float = 0.25
+
+    def __post_init__(self) -> None:
+        _range(self, "vx_range", -1.0, 1.0)
+        _range(self, "vy_range", -0.5, 0.5)
+        _range(self, "wz_range", -2.0, 2.0)
+        for name in ("zero_prob", "lateral_prob", "turn_prob"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
+                raise ValueError(f"command.{name} must be in [0, 1]; got {value!r}")
+        if not (
+            isinstance(self.resample_min, int)
+            and isinstance(self.resample_max, int)
+            and 1 <= self.resample_min <= self.resample_max
+        ):
+            raise ValueError(
+                "command.resample_min and resample_max must be integers with "
+                f"1 <= min <= max; got {self.resample_min!r}, {self.resample_max!r}"
+            )
+        _tuple(self, "fixed", 3)
+        if self.fixed is not None and not all(np.isfinite(v) for v in self.fixed):
+            raise ValueError(f"command.fixed must be 3 finite numbers; got {self.fixed!r}")
+        rows = tuple(tuple(r) for r in self.schedule)
+        object.__setattr__(self, "schedule", rows)
+        if rows:
+            if any(len(r) != 4 or not all(np.isfinite(v) for v in r) for r in rows):
+                raise ValueError("command.schedule rows must be 4 finite numbers: t, v_x, v_y, ω_z")
+            times = [r[0] for r in rows]
+            if times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:], strict=False)):
+                raise ValueError(
+                    f"command.schedule times must start at 0 and increase; got {times}"
+                )
+        if self.fixed is not None and rows:
+            raise ValueError("command.fixed and command.schedule cannot both be given")
+        if self.reference not in COMMAND_REFERENCES:
+            raise ValueError(
+                f"command.reference must be one of {', '.join(COMMAND_REFERENCES)}; "
+                f"got {self.reference!r}"
+            )
+        for name in ("vx_scale", "vy_sigma", "wz_sigma"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"command.{name} must be > 0; got {getattr(self, name)!r}")
+        for name in ("vx_weight", "vy_weight", "wz_weight"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"command.{name} must be >= 0; got {getattr(self, name)!r}")
+
+    @property
+    def random(self) -> bool:
+        """Whether commands are drawn at random (training) rather than held or scheduled."""
+        return self.fixed is None and not self.schedule
+
+
+# Standard deviation of the observation noise per part of the 35-D state at obs_noise = 1.
+OBS_NOISE_STD: dict[str, float] = {
+    "base_pos": 0.005,  # [m]
+    "euler": 0.02,  # [rad]
+    "lin_vel": 0.05,  # [m/s]
+    "ang_vel": 0.1,  # [rad/s]
+    "com_pos": 0.005,  # [m]
+    "joint_pos": 0.01,  # [rad]
+}
+
+
+@dataclass(frozen=True)
+class RandomizationConfig:
+    """Domain randomization, drawn per simulation at every reset; every range (1, 1) or 0 is off
+    (the default, and what the paper's tasks use). Factors multiply the model's value.
+
+    ``terrains``: draw each episode's ground from these (empty: the config's ``terrain``)."""
+
+    mass_scale: tuple[float, float] = (1.0, 1.0)  # × every link's mass and inertia
+    friction: tuple[float, float] = (1.0, 1.0)  # sliding friction of every contact (model: 1)
+    kp_scale: tuple[float, float] = (1.0, 1.0)  # × each servo's position gain (and its bias)
+    damping_scale: tuple[float, float] = (1.0, 1.0)  # × each joint's damping
+    frictionloss_scale: tuple[float, float] = (1.0, 1.0)  # × each joint's friction loss
+    obs_noise: float = 0.0  # × OBS_NOISE_STD, Gaussian noise on the observed robot state
+    latency_max: float = 0.0  # [control steps] the new targets apply after U(0, this) of a step
+    terrains: tuple[TerrainConfig, ...] = ()
+
+    def __post_init__(self) -> None:
+        _range(self, "mass_scale", 0.1, 10.0)
+        _range(self, "friction", 0.01, 10.0)
+        _range(self, "kp_scale", 0.1, 10.0)
+        _range(self, "damping_scale", 0.0, 100.0)
+        _range(self, "frictionloss_scale", 0.0, 100.0)
+        if not (isinstance(self.obs_noise, int | float) and 0.0 <= self.obs_noise <= 100.0):
+            raise ValueError(f"randomization.obs_noise must be in [0, 100]; got {self.obs_noise!r}")
+        if not (isinstance(self.latency_max, int | float) and 0.0 <= self.latency_max <= 1.0):
+            raise ValueError(
+                f"randomization.latency_max must be in [0, 1] control steps; got {self.latency_max!r}"
+            )
+        terrains = tuple(
+            TerrainConfig(**t) if isinstance(t, dict) else t for t in self.terrains
+        )
+        if not all(isinstance(t, TerrainConfig) for t in terrains):
+            raise ValueError("randomization.terrains must be terrain tables (name, angle, ...)")
+        if sum(t.name == "uneven" for t in terrains) > 1:
+            raise ValueError("randomization.terrains can hold one uneven terrain at most")
+        object.__setattr__(self, "terrains", terrains)
+
+    @property
+    def model_terms(self) -> tuple[str, ...]:
+        """The model-parameter ranges that are on (not (1, 1))."""
+        names = ("mass_scale", "friction", "kp_scale", "damping_scale", "frictionloss_scale")
+        return tuple(n for n in names if tuple(getattr(self, n)) != (1.0, 1.0))
+
+
 @dataclass(frozen=True)
 class LormConfig:
     """Every option of ``lorm/DarwinOP-v0``."""
 
-    task: str = "fast"  # "fast" (Eq. 20) or "track" (Eq. 21)
+    task: str = "fast"  # "fast" (Eq. 20), "track" (Eq. 21) or "command" (ours, CommandConfig)
     target_speed: float = 0.313  # [m/s] v_t of Eq. 21b, task "track" only
     l_max: float = 0.02  # [m] L_max of Eq. 20, ceiling of the forward step reward
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
@@ -85,6 +249,8 @@ class LormConfig:
     max_episode_steps: int = 1000  # [control steps] T_limit of Eq. 28 (truncation)
     pushes: PushConfig = field(default_factory=PushConfig)
     substeps: int = 8  # physics steps per 32 ms control step (timestep = 0.032 / substeps)
+    command: CommandConfig = field(default_factory=CommandConfig)  # task "command" only
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     seed: int | None = None
 
     def __post_init__(self) -> None:
@@ -125,6 +291,19 @@ class LormConfig:
             )
         for f in dataclasses.fields(w):
             positive(f"rewards.{f.name}", getattr(w, f.name), allow_zero=True)
+        if self.task == "command" and self.symmetry == "reference+state-action":
+            if self.mirror != "exact":
+                raise ValueError(
+                    "task command mirrors the command with the state: it needs mirror 'exact'"
+                )
+        if self.task == "command" and self.symmetry == "reference":
+            raise ValueError(
+                "task command symmetrizes its reference only with state-action symmetry; "
+                "use symmetry 'reference+state-action' or 'none'"
+            )
+        for name, cls in (("command", CommandConfig), ("randomization", RandomizationConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be a {cls.__name__}")
         p = self.pushes
         choice("pushes.axes", p.axes, PUSH_AXES)
         if p.interval < 1 or p.duration < 0 or p.duration > p.interval or p.start < 0:
@@ -143,7 +322,10 @@ class LormConfig:
 def config_from_dict(data: dict) -> LormConfig:
     """Build a config from plain data (a YAML/TOML/JSON mapping); unknown keys are errors."""
     data = dict(data)
-    nested = {"terrain": TerrainConfig, "rewards": RewardWeights, "pushes": PushConfig}
+    nested = {
+        "terrain": TerrainConfig, "rewards": RewardWeights, "pushes": PushConfig,
+        "command": CommandConfig, "randomization": RandomizationConfig,
+    }  # fmt: skip
     valid = {f.name for f in dataclasses.fields(LormConfig)}
     unknown = set(data) - valid
     if unknown:

@@ -11,16 +11,35 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from lorm.envs.config import LormConfig
+from lorm.envs.config import OBS_NOISE_STD, LormConfig
+from lorm.envs.randomization import DomainRandomizer
 from lorm.reference.motion import ReferenceMotion, load_reference
-from lorm.rewards import RewardTerms, compute_rewards
-from lorm.robot.constants import CONTROLLED_INDEX, HALF_PHASES, NUM_CONTROLLED, NUM_PHASES
-from lorm.robot.model import RobotIndex, build_model, robot_checksum
+from lorm.rewards import RewardTerms, command_velocity_terms, compute_rewards
+from lorm.robot.constants import (
+    CONTROL_DT,
+    CONTROLLED_INDEX,
+    HALF_PHASES,
+    NUM_CONTROLLED,
+    NUM_PHASES,
+)
+from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
 from lorm.robot.state import robot_state
-from lorm.symmetry import STATE_DIM, mirror_action, mirror_state
+from lorm.symmetry import STATE_DIM, STATE_LAYOUT, mirror_action, mirror_state
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
+COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
 ACT_DIM = NUM_CONTROLLED
+COMMAND_MIRROR = np.array([1.0, -1.0, -1.0])  # y -> -y reflection of (v_x, v_y, ω_z)
+_YAW = STATE_LAYOUT["euler"].start + 2
+
+
+def observation_size(config: LormConfig) -> int:
+    """Observation length of a config: 71, plus the command for task "command"."""
+    return OBS_DIM + (COMMAND_DIM if config.task == "command" else 0)
+
+
+def wrap(angle):
+    return (angle + np.pi) % (2 * np.pi) - np.pi
 
 # name -> slice of the 71-D observation (documented in LormEnv, tested against the real obs).
 OBSERVATION_STRUCTURE: dict[str, slice] = {
@@ -59,9 +78,19 @@ class LormBatch:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.config = config
         self.num_envs = num_envs
-        self.model, self.terrain = build_model(config.terrain, config.servo, config.timestep)
+        rz = config.randomization
+        if rz.terrains:
+            self.model, self.terrains, terrain_geoms = build_mixed_model(
+                rz.terrains, config.servo, config.timestep
+            )
+            self.terrain = self.terrains[0]
+        else:
+            self.model, self.terrain = build_model(config.terrain, config.servo, config.timestep)
+            self.terrains, terrain_geoms = [self.terrain], []
         self.index = RobotIndex(self.model)
         self.reference = reference if reference is not None else load_env_reference(config)
+        self.commanded = config.task == "command"
+        self.obs_dim = observation_size(config)
         # Persistent: one MjData per simulation, so the positions and velocities computed at the
         # end of a step (stage=_END_STAGE, needed for the state) are where the next step starts
         # instead of being computed twice. Results are bit-identical to plain mj_step loops.
@@ -70,6 +99,11 @@ class LormBatch:
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self.time, self.xfrc = b.bind("time"), b.bind("xfrc_applied")
         self.xpos, self.subtree_com = b.bind("xpos"), b.bind("subtree_com")
+        self.randomizer = None
+        if rz.model_terms or len(terrain_geoms) > 1:
+            self.randomizer = DomainRandomizer(
+                b, self.model, rz, self.index.joint_qvel, terrain_geoms, config.substeps
+            )
         self.ctrl_low = self.model.actuator_ctrlrange[:, 0].copy()
         self.ctrl_high = self.model.actuator_ctrlrange[:, 1].copy()
         self.symmetric_policy = config.symmetry == "reference+state-action"
@@ -85,6 +119,127 @@ class LormBatch:
             np.random.default_rng(None if config.seed is None else config.seed + i)
             for i in range(n)
         ]
+        self.terrain_id = np.zeros(n, dtype=np.int64)
+        self.latency = np.zeros(n, dtype=np.int64)  # [substeps] of the previous targets
+        self.prev_targets = np.zeros((n, self.model.nu))
+        self.obs_noise = np.zeros(STATE_DIM)
+        for part, std in OBS_NOISE_STD.items():
+            self.obs_noise[STATE_LAYOUT[part]] = std * rz.obs_noise
+        if self.commanded:
+            self._init_command_state()
+
+    # --- task "command" ---------------------------------------------------------------------
+    def _init_command_state(self) -> None:
+        from lorm.reference.commanded import load_reference_grid
+
+        n, cfg = self.num_envs, self.config
+        self.grid = None
+        if cfg.command.reference == "grid":
+            self.grid = load_reference_grid(
+                servo=cfg.servo, expected_checksum=robot_checksum(cfg.servo, cfg.timestep)
+            )
+        self.command = np.zeros((n, 3))
+        self.heading_cmd = np.zeros(n)  # [rad] integral of the commanded turn rate
+        self.next_resample = np.zeros(n, dtype=np.int64)
+        self.hist_xy = np.zeros((n, NUM_PHASES, 2))  # torso x, y of the last cycle, ring buffer
+        self.hist_yaw = np.zeros((n, NUM_PHASES))  # unwrapped yaw of the last cycle
+        self.yaw_unwrapped = np.zeros(n)
+        self.body_vel = np.zeros((n, 3))  # forward step / dt, cycle-mean v_y, cycle-mean ω_z
+        self.ref_states = np.zeros((n, NUM_PHASES, STATE_DIM))
+        self.ref_actions = np.zeros((n, NUM_PHASES, self.model.nu))
+        self.ref_qpos = np.zeros((n, NUM_PHASES, self.model.nq))
+        self.ref_qvel = np.zeros((n, NUM_PHASES, self.model.nv))
+        self.ref_obs = np.zeros((n, NUM_PHASES, STATE_DIM + 1))
+
+    def _scheduled(self, steps: np.ndarray) -> np.ndarray:
+        """The schedule's command at control step ``steps`` (N,) -> (N, 3)."""
+        rows = np.array(self.config.command.schedule)
+        k = np.searchsorted(rows[:, 0], steps * CONTROL_DT + 1e-9, side="right") - 1
+        return rows[np.clip(k, 0, len(rows) - 1), 1:]
+
+    def _draw_commands(self, ids: np.ndarray) -> None:
+        """New commands for simulations ``ids`` (drawn, held or scheduled), and their reference."""
+        c = self.config.command
+        if c.fixed is not None:
+            self.command[ids] = c.fixed
+        elif c.schedule:
+            self.command[ids] = self._scheduled(self.steps[ids])
+        else:
+            for i in ids:
+                rng = self.rngs[i]
+                cmd = np.zeros(3)
+                if rng.uniform() >= c.zero_prob:
+                    cmd[0] = rng.uniform(*c.vx_range)
+                    if rng.uniform() < c.lateral_prob:
+                        cmd[1] = rng.uniform(*c.vy_range)
+                    if rng.uniform() < c.turn_prob:
+                        cmd[2] = rng.uniform(*c.wz_range)
+                self.command[i] = cmd
+                self.next_resample[i] = self.steps[i] + rng.integers(
+                    c.resample_min, c.resample_max + 1
+                )
+        self._set_reference(ids)
+
+    def _set_reference(self, ids: np.ndarray) -> None:
+        symmetrized = self.config.symmetry != "none"
+        if self.grid is not None:
+            ref = self.grid.lookup(self.command[ids], symmetrized=symmetrized)
+        else:  # the one cycle of the paper for every command
+            r = self.reference
+            ref = {
+                k: np.broadcast_to(getattr(r, k), (len(ids),) + getattr(r, k).shape).copy()
+                for k in ("states", "actions", "qpos", "qvel")
+            }
+            ref["states"][..., _YAW] = 0.0
+        self.ref_states[ids], self.ref_actions[ids] = ref["states"], ref["actions"]
+        self.ref_qpos[ids], self.ref_qvel[ids] = ref["qpos"], ref["qvel"]
+        table = ref["states"].copy()
+        phase_obs = np.broadcast_to(np.arange(NUM_PHASES, dtype=np.float64), (len(ids), NUM_PHASES))
+        phase_obs = phase_obs.copy()
+        if self.symmetric_policy:
+            table[:, HALF_PHASES:] = mirror_state(table[:, HALF_PHASES:], self.config.mirror)
+            phase_obs[:, HALF_PHASES:] -= HALF_PHASES
+        self.ref_obs[ids] = np.concatenate([table, phase_obs[..., None]], axis=2)
+
+    def _update_commands(self) -> None:
+        """After a step: redraw due commands, follow the schedule."""
+        c = self.config.command
+        if c.schedule:
+            new = self._scheduled(self.steps)
+            changed = np.flatnonzero(np.any(new != self.command, axis=1))
+            if len(changed):
+                self.command[changed] = new[changed]
+                self._set_reference(changed)
+        elif c.random:
+            due = np.flatnonzero(self.steps >= self.next_resample)
+            if len(due):
+                self._draw_commands(due)
+
+    def _start_history(self, ids: np.ndarray) -> None:
+        yaw = self.state[ids, _YAW] + self.heading_cmd[ids]
+        self.yaw_unwrapped[ids] = yaw
+        self.hist_xy[ids] = self.qpos[ids, None, 0:2]
+        self.hist_yaw[ids] = yaw[:, None]
+        self.body_vel[ids] = 0.0
+
+    def _measure_velocity(self, prev_xy: np.ndarray, ok: np.ndarray) -> np.ndarray:
+        """After a step: body velocity estimates; returns the forward step [m] in the heading frame."""
+        yaw = self.state[:, _YAW] + self.heading_cmd  # the robot's own heading
+        self.yaw_unwrapped += wrap(yaw - wrap(self.yaw_unwrapped))
+        c, s = np.cos(yaw), np.sin(yaw)
+        d = self.qpos[:, 0:2] - prev_xy
+        forward = np.where(ok, c * d[:, 0] + s * d[:, 1], 0.0)
+        slot = self.steps % NUM_PHASES
+        rows = np.arange(self.num_envs)
+        old_xy, old_yaw = self.hist_xy[rows, slot], self.hist_yaw[rows, slot]
+        window = np.minimum(self.steps, NUM_PHASES) * CONTROL_DT
+        dc = self.qpos[:, 0:2] - old_xy
+        self.body_vel[:, 0] = forward / CONTROL_DT
+        self.body_vel[:, 1] = (-s * dc[:, 0] + c * dc[:, 1]) / window
+        self.body_vel[:, 2] = (self.yaw_unwrapped - old_yaw) / window
+        self.hist_xy[rows, slot] = self.qpos[:, 0:2]
+        self.hist_yaw[rows, slot] = self.yaw_unwrapped
+        return forward
 
     # --- seeding and reset ------------------------------------------------------------------
     def seed(self, ids: np.ndarray, seeds: list[int | None]) -> None:
@@ -98,27 +253,55 @@ class LormBatch:
             phases = np.array([self.rngs[i].integers(NUM_PHASES) for i in ids], dtype=np.int64)
         else:
             phases = np.zeros(len(ids), dtype=np.int64)
+        if self.randomizer is not None:
+            self.terrain_id[ids], self.latency[ids] = self.randomizer.draw(ids, self.rngs)
+        self.steps[ids] = 0
+        if self.commanded:
+            self.heading_cmd[ids] = 0.0
+            self._draw_commands(ids)
+            qpos, qvel = self.ref_qpos[ids, phases], self.ref_qvel[ids, phases]
+            actions = self.ref_actions[ids, phases]
+        else:
+            qpos, qvel = self.reference.qpos[phases], self.reference.qvel[phases]
+            actions = self.reference.actions[phases]
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self.qpos[ids] = self.reference.qpos[phases]
-        self.qvel[ids] = self.reference.qvel[phases]
-        self.ctrl[ids] = self.reference.actions[phases]
+        self.qpos[ids] = qpos
+        self.qvel[ids] = qvel
+        self.ctrl[ids] = actions
+        self.prev_targets[ids] = actions
         self.xfrc[ids] = 0.0
         self.batch.forward(ids, stage=_END_STAGE)
         self.phase[ids] = phases
-        self.steps[ids] = 0
         self.prev_x[ids] = self.qpos[ids, 0]
         self.push[ids] = 0.0
         self.state[ids] = self._robot_state(ids)
+        if self.commanded:
+            self._start_history(ids)
         return self.observe(ids)
 
     # --- observation ------------------------------------------------------------------------
+    def ground_height(self, x: np.ndarray, y: np.ndarray, ids: np.ndarray | slice) -> np.ndarray:
+        """Height of each simulation's own terrain under (x, y) [m]."""
+        if len(self.terrains) == 1:
+            return self.terrain.height(x, y)
+        which = self.terrain_id[ids]
+        out = np.empty(len(which))
+        for k, terrain in enumerate(self.terrains):
+            m = which == k
+            if np.any(m):
+                out[m] = terrain.height(x[m], y[m])
+        return out
+
     def _robot_state(self, ids: np.ndarray | slice) -> np.ndarray:
         qpos = self.qpos[ids]
-        ground = self.terrain.height(qpos[:, 0], qpos[:, 1])
-        return robot_state(
+        ground = self.ground_height(qpos[:, 0], qpos[:, 1], ids)
+        state = robot_state(
             qpos, self.qvel[ids], self.index.joint_qpos, self.xpos[ids][:, self.index.feet],
             self.subtree_com[ids, self.index.torso], ground,
         )  # fmt: skip
+        if self.commanded:  # yaw from the commanded heading
+            state[:, _YAW] = wrap(state[:, _YAW] - self.heading_cmd[ids])
+        return state
 
     def _reference_observations(self) -> np.ndarray:
         """(18, 36) reference-state-and-phase part of the observation at each phase; with
@@ -133,17 +316,30 @@ class LormBatch:
         return np.concatenate([ref_state, phase_obs[:, None]], axis=1)
 
     def observe(self, ids: np.ndarray | slice) -> np.ndarray:
-        """71-D observations; with state-action symmetry, phases 9-17 are mirrored (Fig. 6)."""
+        """71-D observations (74-D with the command of task "command"); with state-action
+        symmetry, phases 9-17 are mirrored (Fig. 6), the command with them."""
         env_state = self.state[ids]
         phase = self.phase[ids]
+        if self.config.randomization.obs_noise > 0:
+            rows = np.arange(self.num_envs)[ids]
+            noise = np.stack([self.rngs[i].standard_normal(STATE_DIM) for i in rows])
+            env_state = env_state + noise * self.obs_noise
+        second = phase >= HALF_PHASES if self.symmetric_policy else None
         if self.symmetric_policy:
-            second = phase >= HALF_PHASES
             if np.any(second):
                 env_state = env_state.copy()
                 env_state[second] = mirror_state(env_state[second], self.config.mirror)
-        out = np.empty((len(phase), OBS_DIM), dtype=np.float32)
+        out = np.empty((len(phase), self.obs_dim), dtype=np.float32)
         out[:, :STATE_DIM] = env_state
-        out[:, STATE_DIM:] = self._ref_obs[phase]
+        if not self.commanded:
+            out[:, STATE_DIM:] = self._ref_obs[phase]
+            return out
+        rows = np.arange(self.num_envs)[ids]
+        out[:, STATE_DIM:OBS_DIM] = self.ref_obs[rows, phase]
+        command = self.command[ids]
+        if self.symmetric_policy:
+            command = np.where(second[:, None], command * COMMAND_MIRROR, command)
+        out[:, OBS_DIM:] = command
         return out
 
     # --- step -------------------------------------------------------------------------------
@@ -156,7 +352,10 @@ class LormBatch:
         if noise and self.config.action_noise_std > 0:
             std = self.config.action_noise_std
             delta = delta + np.stack([rng.normal(0.0, std, ACT_DIM) for rng in self.rngs])
-        targets = self.reference.actions[self.phase].copy()
+        if self.commanded:
+            targets = self.ref_actions[np.arange(self.num_envs), self.phase]
+        else:
+            targets = self.reference.actions[self.phase].copy()
         targets[:, CONTROLLED_INDEX] += delta
         return np.clip(targets, self.ctrl_low, self.ctrl_high)
 
@@ -203,42 +402,58 @@ class LormBatch:
                 f"actions contain NaN or inf (simulations {bad.tolist()}); the policy is broken"
             )
         targets = self.joint_targets(actions)
-        self.ctrl[:] = targets
         self._update_pushes()
         push_now = self.push.copy()
         start_time = self.time.copy()
+        prev_xy = self.qpos[:, 0:2].copy() if self.commanded else None
         diverged = np.zeros(self.num_envs, dtype=bool)
-        try:
-            self.batch.step(nstep=self.config.substeps, stage=_END_STAGE)
-        except mujoco.batch.SimulationError as err:
-            diverged[np.asarray(err.ids, dtype=np.int64)] = True
+        applied = self._advance(targets, diverged)
         # MuJoCo resets a simulation whose accelerations blow up (time goes back to 0). The reset also
         # zeroes ctrl, which catches a blow-up in an episode's first step, where time starts at 0.
         diverged |= self.time < start_time + 0.5 * self.config.substeps * self.model.opt.timestep
-        diverged |= np.any(self.ctrl != targets, axis=1)
+        diverged |= np.any(self.ctrl != applied, axis=1)
         diverged |= ~np.all(np.isfinite(self.qpos), axis=1)
         diverged |= np.any(np.abs(self.qvel) > MAX_JOINT_SPEED, axis=1)
+        self.prev_targets = targets
 
         self.steps += 1
         self.phase = (self.phase + 1) % NUM_PHASES
         ok = ~diverged
+        if self.commanded:  # the commanded heading turns during the step
+            self.heading_cmd = wrap(self.heading_cmd + self.command[:, 2] * CONTROL_DT)
         if np.any(diverged):
             self.qpos[diverged] = np.nan_to_num(self.qpos[diverged])
             self.state[ok] = self._robot_state(np.flatnonzero(ok))
         else:
             self.state[:] = self._robot_state(slice(None))
         x = self.qpos[:, 0]
-        forward_step = np.where(ok, x - self.prev_x, 0.0)
+        extra = {}
+        if self.commanded:
+            forward_step = self._measure_velocity(prev_xy, ok)
+            rows = np.arange(self.num_envs)
+            ref_state = self.ref_states[rows, self.phase]
+            c = self.config.command
+            r_vx, r_vy, r_wz = command_velocity_terms(
+                forward_step, self.body_vel[:, 1], self.body_vel[:, 2], self.command, c
+            )
+            velocity = c.vx_weight * r_vx + c.vy_weight * r_vy + c.wz_weight * r_wz
+            extra = {
+                "reward_r_vx": r_vx, "reward_r_vy": r_vy, "reward_r_wz": r_wz,
+                "command": self.command.copy(), "body_velocity": self.body_vel.copy(),
+            }  # fmt: skip
+        else:
+            forward_step = np.where(ok, x - self.prev_x, 0.0)
+            ref_state = self.reference.states[self.phase]
+            velocity = None
         self.prev_x = x.copy()
         terms: RewardTerms = compute_rewards(
-            self.state, self.reference.states[self.phase], forward_step, self.config
+            self.state, ref_state, forward_step, self.config, velocity
         )
         reward = np.where(ok, terms.total, 0.0)
 
         cfg = self.config
-        com_height = self.subtree_com[:, self.index.torso, 2] - self.terrain.height(
-            self.subtree_com[:, self.index.torso, 0], self.subtree_com[:, self.index.torso, 1]
-        )
+        com = self.subtree_com[:, self.index.torso]
+        com_height = com[:, 2] - self.ground_height(com[:, 0], com[:, 1], slice(None))
         euler = self.state[:, 3:6]
         cause = np.zeros(self.num_envs, dtype=np.int64)
         cause[np.abs(euler[:, 2]) > np.radians(cfg.heading_limit_deg)] = TERMINATION_CAUSES.index(
@@ -254,6 +469,27 @@ class LormBatch:
         info = terms.as_dict()
         info.update(
             x_position=x.copy(), forward_step=forward_step, phase=self.phase.copy(),
-            termination=cause, diverged=diverged, push_force=push_now,
+            termination=cause, diverged=diverged, push_force=push_now, **extra,
         )  # fmt: skip
+        if self.commanded:
+            self._update_commands()
         return self.observe(slice(None)), reward, terminated, truncated, info
+
+    def _advance(self, targets: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+        """Step the physics one control step; returns the targets applied last. With latency,
+        simulation i keeps its previous targets for its first ``latency[i]`` substeps: the step runs
+        in segments between the distinct latencies."""
+        n = self.config.substeps
+        cuts = [0, *sorted(set(self.latency[(self.latency > 0) & (self.latency < n)].tolist())), n]
+        late = np.any(self.latency)
+        applied = targets
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            if late:
+                applied = np.where((self.latency > a)[:, None], self.prev_targets, targets)
+            self.ctrl[:] = applied
+            stage = _END_STAGE if b == n else mujoco.mjtStage.mjSTAGE_NONE
+            try:
+                self.batch.step(nstep=b - a, stage=stage)
+            except mujoco.batch.SimulationError as err:
+                diverged[np.asarray(err.ids, dtype=np.int64)] = True
+        return applied

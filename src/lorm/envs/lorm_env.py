@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from lorm.envs.config import LormConfig
-from lorm.envs.core import ACT_DIM, OBS_DIM, OBSERVATION_STRUCTURE, TERMINATION_CAUSES, LormBatch
+from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, TERMINATION_CAUSES, LormBatch
 from lorm.reference.motion import ReferenceMotion
 
 
@@ -117,7 +117,7 @@ class LormEnv(gym.Env):
             config = dataclasses.replace(config, **overrides)
         self.config = config
         self.sim = LormBatch(config, num_envs=1, nthread=1, reference=reference)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")

@@ -138,14 +138,20 @@ def _yaw_rotate(qpos: np.ndarray, qvel: np.ndarray, yaw: float) -> tuple[np.ndar
 
 
 def record_reference(
-    servo: str = "webots", params: GaitParams | None = None, warmup_cycles: int = WARMUP_CYCLES
-) -> ReferenceMotion:
+    servo: str = "webots",
+    params: GaitParams | None = None,
+    warmup_cycles: int = WARMUP_CYCLES,
+    return_velocity: bool = False,
+) -> ReferenceMotion | tuple[ReferenceMotion, list[float]]:
     """Record one steady cycle of the engine on plain ground: 18 phases, one per control step.
 
     At phase k the state is measured at the start of control step k of the cycle, and the action is
     the mean of the engine's four 8 ms targets during that step (the policy holds a target for the
     whole 32 ms step). Poses are stored with the torso at x = y = 0 and the yaw measured from the
     heading at the cycle start, so phase k means the same thing wherever the robot is.
+
+    With ``return_velocity`` also returns the recorded cycle's mean body velocity [v_x, v_y, ω_z]
+    (m/s, m/s, rad/s; v in the heading frame of the cycle start).
     """
     params = params or GaitParams()
     walker = EngineWalker(None, servo, params)
@@ -162,6 +168,7 @@ def record_reference(
                 "the gait engine fell during warm-up; the reference cannot be recorded"
             )
     yaw0 = quat_to_euler(walker.data.qpos[3:7])[2]
+    start_xy = walker.data.qpos[0:2].copy()
     states, actions, qpos, qvel = [], [], [], []
     for _ in range(NUM_PHASES):
         p, v = _yaw_rotate(walker.data.qpos, walker.data.qvel, -yaw0)
@@ -171,6 +178,13 @@ def record_reference(
         qpos.append(p)
         qvel.append(v)
         actions.append(walker.step())
+    if walker.fallen():
+        raise RuntimeError("the gait engine fell in the recorded cycle")
+    period = NUM_PHASES * CONTROL_DT
+    dx, dy = walker.data.qpos[0:2] - start_xy
+    c, s_ = np.cos(yaw0), np.sin(yaw0)
+    dyaw = (quat_to_euler(walker.data.qpos[3:7])[2] - yaw0 + np.pi) % (2 * np.pi) - np.pi
+    velocity = [(c * dx + s_ * dy) / period, (-s_ * dx + c * dy) / period, dyaw / period]
     metadata = {
         "engine_params": dataclasses.asdict(params),
         "servo": servo,
@@ -183,6 +197,7 @@ def record_reference(
         "joint_qvel": walker.index.joint_qvel.tolist(),
         "symmetrized": False,
     }
-    return ReferenceMotion(
+    ref = ReferenceMotion(
         np.array(states), np.array(actions), np.array(qpos), np.array(qvel), metadata
     )
+    return (ref, [float(v) for v in velocity]) if return_velocity else ref

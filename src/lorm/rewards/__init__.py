@@ -9,6 +9,11 @@
     r_velocity = 50 min(dx, L_max)              task "fast"         Eq. 20, dx [m] per control step
     r_velocity = exp(-1e5 (dx - v_t dt)^2)      task "track"        Eq. 21
     heading_penalty = -1 if |yaw| > 20 deg else 0                   Eq. 22 (the paper's y-up "pitch")
+    r_velocity = w_x exp(-vx_scale (dx - v_x dt)^2)             task "command" (ours, Eq. 21's form
+                 + w_y exp(-((vy - v_y) / s_y)^2)                per axis; dx the forward step in the
+                 + w_z exp(-((wz - w_z) / s_z)^2)                heading frame, vy and wz averaged
+                                                                 over the last gait cycle); yaw of
+                                                                 Eq. 22 from the commanded heading
 
 The state vectors compared are the 35-D states of lorm.robot.state (positions relative to the robot),
 at the same phase of the reference.
@@ -72,6 +77,17 @@ def heading_penalty(yaw: np.ndarray, band_deg: float, magnitude: float = 1.0) ->
     return np.where(np.abs(yaw) > np.radians(band_deg), -magnitude, 0.0)
 
 
+def command_velocity_terms(
+    forward_step: np.ndarray, vy: np.ndarray, wz: np.ndarray, command: np.ndarray, cfg
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Task "command": (r_vx, r_vy, r_wz) for the forward step dx [m] in the heading frame, the
+    cycle-averaged sideways speed vy [m/s] and turn rate wz [rad/s], against (N, 3) commands."""
+    r_vx = np.exp(-cfg.vx_scale * (forward_step - command[:, 0] * CONTROL_DT) ** 2)
+    r_vy = np.exp(-(((vy - command[:, 1]) / cfg.vy_sigma) ** 2))
+    r_wz = np.exp(-(((wz - command[:, 2]) / cfg.wz_sigma) ** 2))
+    return r_vx, r_vy, r_wz
+
+
 @dataclass
 class RewardTerms:
     """Every term of one step, (N,) arrays; ``total`` is their weighted sum (Eq. 19)."""
@@ -89,16 +105,20 @@ class RewardTerms:
         return {f"reward_{k}": v for k, v in self.__dict__.items()}
 
 
-def compute_rewards(state, ref_state, forward_step, config) -> RewardTerms:
+def compute_rewards(state, ref_state, forward_step, config, velocity=None) -> RewardTerms:
     """All reward terms for (N, 35) states reached after a step, their references at the new phase,
-    and the forward displacement dx (N,) [m] of the step."""
+    and the forward displacement dx (N,) [m] of the step. Task "command" passes ``velocity``, the
+    weighted sum of :func:`command_velocity_terms` (its yaw in ``state`` is from the commanded
+    heading)."""
     w = config.rewards
     r_joints, r_com, r_euler = imitation_terms(state, ref_state, w.shoulder_joint, w.leg_joint)
     imitation = w.joints * r_joints + w.com * r_com + w.euler * r_euler
     if config.task == "fast":
         r_velocity = fast_velocity_reward(forward_step, config.l_max)
-    else:
+    elif config.task == "track":
         r_velocity = track_velocity_reward(forward_step, config.target_speed)
+    else:
+        r_velocity = velocity
     penalty = heading_penalty(
         state[:, _EULER.start + 2], config.heading_penalty_deg, w.heading_penalty
     )

@@ -270,6 +270,40 @@ def build_model(
     return model, terrain_obj
 
 
+def build_mixed_model(
+    terrains: tuple[TerrainConfig, ...],
+    servo: str | ServoModel = "webots",
+    timestep: float = DEFAULT_TIMESTEP,
+) -> tuple[mujoco.MjModel, list[Terrain], list[np.ndarray]]:
+    """Compile the robot with several terrains laid over each other, for training on a mix.
+
+    Terrain k's geoms are renamed ``t<k>_<name>``. Every terrain collides as built; a batch keeps
+    one terrain per simulation by giving the other terrains' geoms contype = conaffinity = 0
+    (``mujoco.batch`` per-simulation model fields). Returns the model, the terrains (for their
+    height functions) and each terrain's geom ids.
+    """
+    import re
+
+    if not 0.0 < timestep <= 0.032:
+        raise ValueError(f"timestep must be in (0, 0.032] s, got {timestep}")
+    servo_model = get_servo_model(servo) if isinstance(servo, str) else servo
+    built = [build_terrain(cfg) for cfg in terrains]
+    bodies = [re.sub(r'name="', f'name="t{k}_', t.worldbody_xml) for k, t in enumerate(built)]
+    mixed = Terrain(
+        "mixed", "\n".join(bodies), built[0].height, asset_xml="\n".join(t.asset_xml for t in built)
+    )
+    model = mujoco.MjModel.from_xml_string(scene_xml(mixed, servo_model, timestep))
+    for t in built:
+        if t.hfield_data is not None:
+            model.hfield_data[:] = t.hfield_data.ravel()
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
+    groups = [
+        np.array([g for g, n in enumerate(names) if n.startswith(f"t{k}_")], dtype=np.int64)
+        for k in range(len(built))
+    ]
+    return model, built, groups
+
+
 def robot_checksum(servo: str | ServoModel = "webots", timestep: float = DEFAULT_TIMESTEP) -> str:
     """SHA-256 (first 16 hex digits) of the robot MJCF, servo model and timestep.
 

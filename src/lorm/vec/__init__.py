@@ -18,7 +18,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
 from lorm.envs.config import LormConfig
-from lorm.envs.core import ACT_DIM, OBS_DIM, LormBatch
+from lorm.envs.core import ACT_DIM, LormBatch
 from lorm.envs.lorm_env import split_info
 from lorm.reference.motion import ReferenceMotion
 
@@ -40,7 +40,7 @@ class LormVecEnv(VecEnv):
     ):
         self.config = config or LormConfig()
         self.sim = LormBatch(self.config, num_envs=num_envs, nthread=nthread, reference=reference)
-        obs_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        obs_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
         act_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
         self.render_mode = None  # SB3 reads it; rendering goes through lorm.viz
         super().__init__(num_envs, obs_space, act_space)
