@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import lorm  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from lorm.terrain import TERRAINS, TerrainConfig
 
@@ -194,17 +196,91 @@ def cmd_train(args) -> None:
 
 
 # --- eval --------------------------------------------------------------------------------------
+DEFAULT_EVAL_COMMAND = (0.3, 0.0, 0.0)  # [m/s, m/s, rad/s] `lorm eval` of a commanded policy
+
+
+def read_command_schedule(path: str) -> tuple[tuple[float, float, float, float], ...]:
+    """Rows ``t v_x v_y ω_z`` (s, m/s, m/s, rad/s) from a text file: commas or spaces between
+    values, ``#`` comments and one header line of names allowed. Each row holds until the next."""
+    p = Path(path)
+    if not p.is_file():
+        raise CliError(f"--command-schedule: file {path!r} not found")
+    rows: list[tuple[float, ...]] = []
+    header_seen = False
+    for n, line in enumerate(p.read_text().splitlines(), 1):
+        text = line.split("#", 1)[0].replace(",", " ").split()
+        if not text:
+            continue
+        try:
+            values = [float(v) for v in text]
+        except ValueError:
+            if not rows and not header_seen:  # one header line of names before the rows
+                header_seen = True
+                continue
+            raise CliError(
+                f"--command-schedule: {path} line {n}: expected 4 numbers t vx vy wz, got {line!r}"
+            ) from None
+        if len(values) != 4 or not all(np.isfinite(values)):
+            raise CliError(
+                f"--command-schedule: {path} line {n}: expected 4 finite numbers t vx vy wz, "
+                f"got {line!r}"
+            )
+        rows.append(tuple(values))
+    if not rows:
+        raise CliError(f"--command-schedule: {path} holds no rows (t vx vy wz)")
+    return tuple(rows)
+
+
+def _command_changes(args, trained) -> dict:
+    """Eval config changes of the command options (task "command" only)."""
+    from lorm.envs.config import CommandConfig
+
+    given = args.command is not None or args.command_schedule is not None
+    if trained.task != "command":
+        if given:
+            raise CliError(
+                f"--command and --command-schedule need a commanded policy (task command); "
+                f"{args.policy!r} was trained for task {trained.task}"
+            )
+        return {}
+    if args.command is not None and args.command_schedule is not None:
+        raise CliError("give --command or --command-schedule, not both")
+    if args.command_schedule is not None:
+        cmd = CommandConfig(schedule=read_command_schedule(args.command_schedule))
+    else:
+        values = tuple(args.command) if args.command is not None else DEFAULT_EVAL_COMMAND
+        if not all(np.isfinite(values)):
+            raise CliError(f"--command: values must be finite numbers; got {list(values)}")
+        cmd = CommandConfig(fixed=values)
+    kept = {k: getattr(trained.command, k) for k in ("reference", "vx_scale", "vy_sigma",
+            "wz_sigma", "vx_weight", "vy_weight", "wz_weight")}  # fmt: skip
+    return {"command": dataclasses.replace(cmd, **kept)}
+
+
+def _robot_changes(args) -> dict:
+    """Eval config changes for a robot unlike the model: fixed mass, friction and kp factors."""
+    from lorm.envs.config import RandomizationConfig
+
+    terms = {}
+    for flag, name in (("mass_scale", "mass_scale"), ("friction", "friction"),
+                       ("kp_scale", "kp_scale")):  # fmt: skip
+        value = getattr(args, flag, None)
+        if value is not None:
+            terms[name] = (value, value)
+    return {"randomization": RandomizationConfig(**terms)} if terms else {}
+
+
 def evaluate_policy_cli(args):
     from lorm.evaluation.metrics import compute_metrics
-    from lorm.evaluation.runner import run_episode
+    from lorm.evaluation.runner import evaluation_config, run_episode
     from lorm.policies import load_policy
 
     policy = load_policy(args.policy)
-    base = dataclasses.replace(
-        policy.env_config,
-        action_noise_std=args.noise or 0.0,
-        pushes=dataclasses.replace(policy.env_config.pushes, force_x=0.0, force_y=0.0),
-    )
+    trained = policy.env_config
+    base = evaluation_config(
+        trained, action_noise_std=args.noise or 0.0, **_command_changes(args, trained),
+        **_robot_changes(args),
+    )  # fmt: skip
     env_cfg = _env_config_from_args(args, base)
     rollout, summary = run_episode(
         policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name
@@ -238,13 +314,37 @@ def cmd_policies(args) -> None:
     from lorm.policies import shipped_policies
 
     shipped = shipped_policies()
-    if not shipped:
-        print("no policies are shipped with this installation")
+    rows = {}
     for name, path in shipped.items():
         meta = json.loads(path.with_suffix(".json").read_text())
-        env = meta["env_config"]
-        print(f"{name:16s} task={env['task']} terrain={env['terrain']['name']} symmetry={env['symmetry']} "
-              f"steps={meta['train'].get('steps')}  {meta.get('description', '')}")  # fmt: skip
+        rows[name] = {
+            "path": str(path),
+            "task": meta["env_config"]["task"],
+            "steps": meta["train"].get("steps"),
+            "description": meta.get("description", ""),
+            "provenance": meta.get("provenance"),
+            "selection": meta.get("selection"),
+        }
+    if args.json:
+        _print_json(rows)
+        return
+    if not shipped:
+        print("no policies are shipped with this installation")
+    for name, row in rows.items():
+        print(f"{name:16s} task={row['task']:8s} steps={row['steps']}  {row['description']}")
+
+
+def cmd_export(args) -> None:
+    from lorm.export import export_run
+
+    out = export_run(
+        Path(args.run), Path(args.out), steps=args.steps, best=args.best,
+        seeds=tuple(args.select_seeds), candidates=args.candidates,
+        log=lambda line: print(line, file=sys.stderr),
+    )  # fmt: skip
+    meta = json.loads(out.with_suffix(".json").read_text())
+    print(f"wrote {out} and {out.with_suffix('.json').name}: checkpoint "
+          f"{meta['selection']['chosen_steps']} ({meta['selection']['rule']})")  # fmt: skip
 
 
 def cmd_demo(args) -> None:
@@ -358,13 +458,49 @@ def build_parser() -> argparse.ArgumentParser:
     env_options(p)
     p.add_argument("--steps", type=int, default=1440)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
+        help="commanded policies: hold v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left +); "
+        f"default {' '.join(map(str, DEFAULT_EVAL_COMMAND))}",
+    )  # fmt: skip
+    p.add_argument(
+        "--command-schedule", metavar="FILE",
+        help="commanded policies: text file of rows 't vx vy wz' (s, m/s, m/s, rad/s), each "
+        "held until the next; e.g. examples/walk-schedule.txt",
+    )  # fmt: skip
+    p.add_argument("--mass-scale", type=float, help="robot unlike the model: × every link mass")
+    p.add_argument("--friction", type=float, help="robot unlike the model: contact friction")
+    p.add_argument("--kp-scale", type=float, help="robot unlike the model: × every servo kp")
     p.add_argument("--json", action="store_true")
     p.add_argument("--plots", help="folder for PNG plots")
     p.add_argument("--video", help="MP4 file")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("policies", help="list shipped policies")
+    p.add_argument("--json", action="store_true", help="with provenance and selection")
     p.set_defaults(func=cmd_policies)
+
+    from lorm.export import DEFAULT_SELECTION_SEEDS, SELECTION_RULES
+
+    p = sub.add_parser(
+        "export",
+        help="turn a checkpoint of a training run into a policy file (metadata written by code)",
+    )
+    p.add_argument("run", help="training run folder (lorm train --out RUN)")
+    p.add_argument("--out", required=True, help="policy file to write, NAME.zip (+ NAME.json)")
+    p.add_argument("--steps", type=int, help="the checkpoint at these env steps")
+    p.add_argument(
+        "--best", choices=SELECTION_RULES,
+        help="pick the best of the last --candidates checkpoints by this rule, on --select-seeds "
+        "(default: the latest checkpoint)",
+    )  # fmt: skip
+    p.add_argument(
+        "--select-seeds", type=int, nargs="+", default=list(DEFAULT_SELECTION_SEEDS),
+        help="evaluation seeds that select the checkpoint (report on others; default "
+        f"{' '.join(map(str, DEFAULT_SELECTION_SEEDS))})",
+    )  # fmt: skip
+    p.add_argument("--candidates", type=int, default=4, help="last checkpoints compared (default 4)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser(
         "experiment",

@@ -28,15 +28,21 @@ def shipped_policies() -> dict[str, Path]:
     return {p.stem: p for p in sorted(SHIPPED_DIR.glob("*.zip")) if p.with_suffix(".json").exists()}
 
 
-def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: dict) -> Path:
-    """Copy a checkpoint's model to ``out`` (.zip) and write its ``.json`` metadata beside it."""
+def write_policy_files(model_zip: Path, out: Path, meta: dict) -> Path:
+    """Copy ``model_zip`` to ``out`` (.zip) and write ``meta`` as ``out``'s .json, each atomically."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    shutil.copyfile(model_zip, tmp)
+    tmp.replace(out)
+    atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=1, default=str))
+    return out
+
+
+def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: dict) -> Path:
+    """Copy a checkpoint's model to ``out`` (.zip) and write its ``.json`` metadata beside it."""
     with np.load(checkpoint / "obs_norm.npz") as z:
         norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
-    tmp = out.with_name(f".{out.name}.tmp")
-    shutil.copyfile(checkpoint / "model.zip", tmp)
-    tmp.replace(out)
     meta = {
         "format_version": FORMAT_VERSION,
         "obs_dim": observation_size(env_cfg),
@@ -45,8 +51,7 @@ def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: 
         "obs_norm": norm,
         "train": train_info,
     }
-    atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=1, default=str))
-    return out
+    return write_policy_files(checkpoint / "model.zip", out, meta)
 
 
 class Policy:
@@ -73,6 +78,8 @@ class Policy:
 def resolve_policy_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix != ".zip" and path.is_dir():
+        if (path / "model.zip").is_file() and (path / "obs_norm.npz").is_file():
+            return path  # a checkpoint folder RUN/checkpoints/<steps>
         path = path / "policy.zip"
     if path.exists():
         return path
@@ -86,7 +93,8 @@ def resolve_policy_path(name_or_path: str | Path) -> Path:
 
 
 def load_policy(name_or_path: str | Path) -> Policy:
-    """Load a policy by path (``.zip``, or a run folder holding ``policy.zip``) or shipped name.
+    """Load a policy by path (``.zip``, a run folder holding ``policy.zip``, or a checkpoint folder
+    ``RUN/checkpoints/<steps>``) or shipped name.
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a corrupt file or one
     made for another observation or action size.
@@ -94,6 +102,10 @@ def load_policy(name_or_path: str | Path) -> Policy:
     from stable_baselines3 import PPO
 
     path = resolve_policy_path(name_or_path)
+    if path.is_dir():
+        from lorm.export import load_checkpoint_policy
+
+        return load_checkpoint_policy(path)
     meta_path = path.with_suffix(".json")
     if not meta_path.exists():
         raise ValueError(f"policy {path} has no metadata file {meta_path.name} beside it")

@@ -35,6 +35,19 @@ tracking_accuracy              ``1 - |mean_speed - target| / target`` (paper Fig
 terrain                        terrain name (str)
 seed                           reset seed (int) or None
 =============================  ==================================================================
+
+Rollouts of task "command" (``rollout.command`` not None) add :data:`COMMAND_METRIC_KEYS`:
+
+=============================  ==================================================================
+command                        [v_x, v_y, ω_z] when one command held the whole episode, else None
+mean_body_vx_mps               mean forward velocity in the robot's own heading frame, m/s: the
+                               torso's step displacements rotated by the heading of each step
+mean_body_vy_mps               the same sideways (positive = left), m/s
+mean_yaw_rate_radps            unwrapped yaw change / duration, rad/s
+=============================  ==================================================================
+
+and their ``target_speed_mps`` is the command's v_x, ``tracking_accuracy``
+``1 - |mean_body_vx - v_x| / v_x``.
 """
 
 from __future__ import annotations
@@ -63,6 +76,13 @@ METRIC_KEYS: tuple[str, ...] = (
     "tracking_accuracy",
     "terrain",
     "seed",
+)
+
+COMMAND_METRIC_KEYS: tuple[str, ...] = (
+    "command",
+    "mean_body_vx_mps",
+    "mean_body_vy_mps",
+    "mean_yaw_rate_radps",
 )
 
 # Forward distances at or below this (m) count as "no forward progress": relative deviation is None.
@@ -121,8 +141,40 @@ def forward_speed(rollout: Rollout, window_steps: int = 18) -> tuple[np.ndarray,
     return rollout.time[w:], v
 
 
+def body_velocities(rollout: Rollout, window_steps: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(t, v): per-step body velocities (v_x, v_y in the robot's heading frame [m/s], yaw rate
+    [rad/s]), (steps, 3), averaged over a sliding window of ``window_steps`` steps (times at its
+    end). Each step's displacement is rotated by the mean heading over that step."""
+    yaw = np.unwrap(rollout.euler[:, 2])
+    mid = 0.5 * (yaw[1:] + yaw[:-1])
+    d = np.diff(rollout.base_pos[:, :2], axis=0)
+    c, s = np.cos(mid), np.sin(mid)
+    v = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], np.diff(yaw)], axis=1)
+    v /= rollout.control_dt
+    w = max(1, min(int(window_steps), len(v)))
+    if len(v) == 0:
+        return np.zeros(0), np.zeros((0, 3))
+    kernel = np.ones(w) / w
+    smooth = np.stack([np.convolve(v[:, j], kernel, mode="valid") for j in range(3)], axis=1)
+    return rollout.time[w:], smooth
+
+
+def _command_metrics(rollout: Rollout) -> dict:
+    cmd = rollout.command
+    held = bool(np.all(cmd == cmd[0]))
+    _, v = body_velocities(rollout)
+    mean = v.mean(axis=0) if len(v) else np.full(3, np.nan)
+    return {
+        "command": [float(x) for x in cmd[0]] if held else None,
+        "mean_body_vx_mps": None if not len(v) else float(mean[0]),
+        "mean_body_vy_mps": None if not len(v) else float(mean[1]),
+        "mean_yaw_rate_radps": None if not len(v) else float(mean[2]),
+    }
+
+
 def compute_metrics(rollout: Rollout) -> dict:
-    """The metrics dict of one rollout; keys are exactly :data:`METRIC_KEYS` (see module doc)."""
+    """The metrics dict of one rollout; keys are exactly :data:`METRIC_KEYS` (see module doc),
+    plus :data:`COMMAND_METRIC_KEYS` for a rollout with a command."""
     pos = start_frame_positions(rollout)
     steps = rollout.steps
     duration = rollout.duration_s
@@ -131,8 +183,10 @@ def compute_metrics(rollout: Rollout) -> dict:
     abs_lat = float(lateral[-1])
     speed = forward / duration if duration > 0 else None
     target = rollout.target_speed_mps
-    if target is not None and target > 0 and speed is not None:
-        accuracy: float | None = 1.0 - abs(speed - target) / target
+    extra = _command_metrics(rollout) if rollout.command is not None else {}
+    tracked = extra.get("mean_body_vx_mps", speed) if extra else speed
+    if target is not None and target > 0 and tracked is not None:
+        accuracy: float | None = 1.0 - abs(tracked - target) / target
     else:
         accuracy = None
     heading = np.abs(heading_deviation_rad(rollout))
@@ -153,6 +207,7 @@ def compute_metrics(rollout: Rollout) -> dict:
         "tracking_accuracy": None if accuracy is None else float(accuracy),
         "terrain": rollout.terrain,
         "seed": rollout.seed,
+        **extra,
     }
 
 
@@ -168,7 +223,8 @@ def aggregate(metrics_list: Sequence[Mapping]) -> dict:
     if not metrics_list:
         raise ValueError("aggregate() needs at least one metrics dict, got an empty sequence")
     out: dict = {"num_rollouts": len(metrics_list), "seeds": [m.get("seed") for m in metrics_list]}
-    for key in METRIC_KEYS:
+    keys = METRIC_KEYS + tuple(k for k in COMMAND_METRIC_KEYS[1:] if k in metrics_list[0])
+    for key in keys:
         if key in _NON_NUMERIC_KEYS:
             continue
         values = [float(m[key]) for m in metrics_list if m.get(key) is not None]

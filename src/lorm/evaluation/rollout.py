@@ -10,7 +10,8 @@ the start state (after reset), row ``k`` the state after ``k`` control steps, i.
 
 File format (``save`` / ``load``): one uncompressed ``.npz`` (a zip of ``.npy`` arrays, no pickles)
 with the arrays under their field names, the scalars as 0-d arrays, ``None`` written as a missing
-key plus a ``<name>__is_none`` flag, and ``format_version`` (currently 1).
+key plus a ``<name>__is_none`` flag, and ``format_version`` (currently 1). ``command`` (task
+"command" only) is optional: files without it load with ``command = None``.
 """
 
 from __future__ import annotations
@@ -60,6 +61,8 @@ class Rollout:
         fall_step: control step at which the episode terminated by a fall, or None if it did not.
         steps: number of control steps actually run (``n - 1``).
         policy: name/label of the policy that produced the episode (e.g. ``"reference"``).
+        command: (n, 3) velocity command (v_x m/s, v_y m/s, ω_z rad/s) in force during the step
+            that ends at row k (row 0: the first command), or None for tasks without a command.
     """
 
     base_pos: np.ndarray
@@ -76,8 +79,11 @@ class Rollout:
     fall_step: int | None
     steps: int
     policy: str = ""
+    command: np.ndarray | None = None
 
     def __post_init__(self) -> None:
+        if self.command is not None:
+            self.command = np.asarray(self.command, dtype=np.float64)
         for name in ARRAY_FIELDS:
             setattr(self, name, np.asarray(getattr(self, name), dtype=np.float64))
         self.control_dt = float(self.control_dt)
@@ -107,6 +113,10 @@ class Rollout:
                 raise ValueError(
                     f"Rollout.{name} must have shape {want} (steps + 1 = {n} rows), got {arr.shape}"
                 )
+        if self.command is not None and self.command.shape != (n, 3):
+            raise ValueError(
+                f"Rollout.command must have shape ({n}, 3) or be None, got {self.command.shape}"
+            )
         if self.fall_step is not None and not 0 <= self.fall_step <= self.steps:
             raise ValueError(
                 f"Rollout.fall_step must be in [0, steps={self.steps}] or None, got {self.fall_step}"
@@ -150,6 +160,8 @@ class Rollout:
             payload[f"{name}__is_none"] = np.asarray(value is None)
             if value is not None:
                 payload[name] = np.asarray(value)
+        if self.command is not None:
+            payload["command"] = self.command
         with atomic_output(path, suffix=".npz") as tmp:
             np.savez(tmp, **payload)
         return path
@@ -184,6 +196,7 @@ class Rollout:
                 for name in _OPTIONAL_SCALARS:
                     is_none = bool(data[f"{name}__is_none"])
                     kwargs[name] = None if is_none else data[name].item()
+                kwargs["command"] = data["command"] if "command" in files else None
         except ValueError as exc:
             raise ValueError(f"invalid rollout file {path}: {exc}") from exc
         except (KeyError, OSError, EOFError, zipfile.BadZipFile, TypeError) as exc:

@@ -13,7 +13,7 @@ from lorm.evaluation.rollout import ARRAY_FIELDS, Rollout
 from lorm.robot.constants import CONTROL_DT
 from lorm.robot.state import quat_to_euler
 
-PolicyFn = Callable[[np.ndarray], np.ndarray]  # (N, 71) observations -> (N, 12) actions
+PolicyFn = Callable[[np.ndarray], np.ndarray]  # (N, 71 or 74) observations -> (N, 12) actions
 
 
 class RolloutRecorder:
@@ -32,9 +32,27 @@ class RolloutRecorder:
         self.rows["qpos"].append(qpos.copy())
         self.rows["push_force"].append(np.asarray(push, dtype=float).copy())
 
-    def rollout(self, **scalars) -> Rollout:
+    def rollout(self, commands: list[np.ndarray] | None = None, **scalars) -> Rollout:
         arrays = {k: np.array(v) for k, v in self.rows.items()}
-        return Rollout(**arrays, control_dt=CONTROL_DT, steps=len(self.rows["qpos"]) - 1, **scalars)
+        command = None if commands is None else np.array(commands)
+        return Rollout(
+            **arrays, control_dt=CONTROL_DT, steps=len(self.rows["qpos"]) - 1, command=command,
+            **scalars,
+        )  # fmt: skip
+
+
+def evaluation_config(trained: LormConfig, **changes) -> LormConfig:
+    """The config a trained policy is evaluated in by default: its own, without training noise,
+    pushes or domain randomization (each can be asked for again through ``changes``)."""
+    from lorm.envs.config import RandomizationConfig
+
+    base = dataclasses.replace(
+        trained,
+        action_noise_std=0.0,
+        pushes=dataclasses.replace(trained.pushes, force_x=0.0, force_y=0.0),
+        randomization=RandomizationConfig(),
+    )
+    return dataclasses.replace(base, **changes)
 
 
 def run_episode(
@@ -49,34 +67,71 @@ def run_episode(
 
     Returns the rollout and a summary with the termination cause and the summed reward terms.
     """
-    config = dataclasses.replace(config, max_episode_steps=steps, seed=seed)
-    sim = LormBatch(config, num_envs=1, nthread=1)
+    return run_episodes(policy, config, steps, [seed], label, progress)[0]
+
+
+def run_episodes(
+    policy: PolicyFn,
+    config: LormConfig,
+    steps: int = 1440,
+    seeds: list[int] | tuple[int, ...] = (0,),
+    label: str = "policy",
+    progress: Callable[[int], None] | None = None,
+) -> list[tuple[Rollout, dict]]:
+    """:func:`run_episode` for several seeds at once, in one batch: episode i is exactly the
+    single episode with ``seeds[i]`` (each simulation has its own generator and physics), the
+    policy sees all of them in one call. A fallen episode stops being recorded."""
+    seeds = [int(s) for s in seeds]
+    config = dataclasses.replace(config, max_episode_steps=steps, seed=seeds[0])
+    n = len(seeds)
+    sim = LormBatch(config, num_envs=n, nthread=min(n, 2))
+    ids = np.arange(n)
+    sim.seed(ids, seeds)
     obs = sim.reset()
-    rec = RolloutRecorder(sim.index.joint_qpos)
-    rec.record(sim.qpos[0], sim.qvel[0], np.zeros(3))
-    fall_step, cause = None, "none"
-    totals: dict[str, float] = {}
+    recs = [RolloutRecorder(sim.index.joint_qpos) for _ in ids]
+    for i, rec in enumerate(recs):
+        rec.record(sim.qpos[i], sim.qvel[i], np.zeros(3))
+    commands = [[sim.command[i].copy()] for i in ids] if sim.commanded else None
+    fall_step: list[int | None] = [None] * n
+    causes = ["none"] * n
+    totals: list[dict[str, float]] = [{} for _ in ids]
+    live = np.ones(n, dtype=bool)
     for k in range(1, steps + 1):
-        action = np.asarray(policy(obs), dtype=np.float64).reshape(1, -1)
-        if not np.all(np.isfinite(action)):
+        if commands is not None:
+            for i in np.flatnonzero(live):
+                commands[i].append(sim.command[i].copy())  # the command of this step
+        action = np.asarray(policy(obs), dtype=np.float64).reshape(n, -1)
+        if not np.all(np.isfinite(action[live])):
             raise ValueError(f"the policy returned NaN or inf at step {k}: {action.tolist()}")
+        action[~live] = 0.0  # fallen episodes idle until the others end
         obs, _, terminated, _, info = sim.step(action)
-        for key, value in info.items():
-            if key.startswith("reward_"):
-                totals[key] = totals.get(key, 0.0) + float(value[0])
-        rec.record(sim.qpos[0], sim.qvel[0], info["push_force"][0])
+        for i in np.flatnonzero(live):
+            for key, value in info.items():
+                if key.startswith("reward_"):
+                    totals[i][key] = totals[i].get(key, 0.0) + float(value[i])
+            recs[i].record(sim.qpos[i], sim.qvel[i], info["push_force"][i])
+            if terminated[i]:
+                causes[i] = TERMINATION_CAUSES[int(info["termination"][i])]
+                fall_step[i] = k
+                live[i] = False
         if progress is not None:
             progress(k)
-        if terminated[0]:
-            cause = TERMINATION_CAUSES[int(info["termination"][0])]
-            fall_step = k
+        if not live.any():
             break
-    rollout = rec.rollout(
-        terrain=config.terrain.name, seed=seed,
-        target_speed_mps=config.target_speed if config.task == "track" else None,
-        fall_step=fall_step, policy=label,
-    )  # fmt: skip
-    return rollout, {"termination": cause, "reward_sums": totals}
+    if config.task == "track":
+        target = config.target_speed
+    elif config.task == "command" and config.command.fixed is not None:
+        target = config.command.fixed[0]
+    else:
+        target = None
+    out = []
+    for i in ids:
+        rollout = recs[i].rollout(
+            None if commands is None else commands[i], terrain=config.terrain.name,
+            seed=seeds[i], target_speed_mps=target, fall_step=fall_step[i], policy=label,
+        )  # fmt: skip
+        out.append((rollout, {"termination": causes[i], "reward_sums": totals[i]}))
+    return out
 
 
 def zero_policy(obs: np.ndarray) -> np.ndarray:

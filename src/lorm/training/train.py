@@ -14,6 +14,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from lorm.envs.config import LormConfig, config_to_dict
+from lorm.export import git_state
 from lorm.policies import export_policy
 from lorm.robot.constants import CONTROL_DT
 from lorm.training.presets import TrainConfig
@@ -265,6 +266,7 @@ def train(
         "train": asdict(cfg),
         "command": command or sys.argv,
         "versions": environment_versions(),
+        "git": git_state(),
     }
     existing = latest_checkpoint(run_dir) if resume else None
     if resume and existing is None:

@@ -149,6 +149,34 @@ def plot_speed(rollout: Rollout, out: str | os.PathLike, window_steps: int = NUM
     return _save(fig, out)
 
 
+def plot_command_tracking(
+    rollout: Rollout, out: str | os.PathLike, window_steps: int = NUM_PHASES
+) -> Path:
+    """Fig. 14's form for task "command": commanded against measured forward speed, sideways
+    speed (both in the robot's heading frame, m/s) and turn rate (rad/s) over time, measured over
+    a sliding window of one gait cycle."""
+    from lorm.evaluation.metrics import body_velocities
+
+    if rollout.command is None:
+        raise ValueError("plot_command_tracking needs a rollout with a command (task 'command')")
+    t, v = body_velocities(rollout, window_steps)
+    fig = _new_figure(10, 7.5)
+    axes = fig.subplots(3, 1, sharex=True)
+    labels = ("forward speed v_x (m/s)", "sideways speed v_y (m/s)", "turn rate ω_z (rad/s)")
+    for j, (ax, label) in enumerate(zip(axes, labels, strict=True)):
+        ax.step(rollout.time, rollout.command[:, j], where="pre", color="k", ls="--",
+                label="command")  # fmt: skip
+        ax.plot(t, v[:, j], color=f"C{j}", label=f"measured ({window_steps}-step mean)")
+        _mark_fall(ax, rollout)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[0].set_title(_title(rollout, "commanded vs measured velocity"))
+    axes[-1].set_xlabel("time (s)")
+    axes[-1].set_xlim(0, max(rollout.duration_s, rollout.control_dt))
+    return _save(fig, out)
+
+
 def _terrain_heights(fn: Callable, x: np.ndarray) -> np.ndarray:
     try:
         z = np.asarray(fn(x), dtype=np.float64)
@@ -307,7 +335,8 @@ def write_all_plots(
     """Write the plots that make sense for ``rollout`` into ``out_dir``; return their paths.
 
     Always: ``position_orientation.png`` (Fig. 13), ``speed.png`` (Fig. 14), ``ankles.png``
-    (Fig. 20); ``push_response.png`` (Figs. 21-22) only when the rollout has pushes. ``prefix`` is
+    (Fig. 20); ``push_response.png`` (Figs. 21-22) only when the rollout has pushes;
+    ``command_tracking.png`` only when it has a command. ``prefix`` is
     prepended to each file name.
     """
     out_dir = Path(out_dir)
@@ -318,4 +347,6 @@ def write_all_plots(
     ]
     if push_windows(rollout.push_force):
         paths.append(plot_push_response(rollout, out_dir / f"{prefix}push_response.png"))
+    if rollout.command is not None:
+        paths.append(plot_command_tracking(rollout, out_dir / f"{prefix}command_tracking.png"))
     return paths

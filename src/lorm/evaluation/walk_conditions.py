@@ -1,0 +1,191 @@
+"""The evaluation conditions of the commanded policy ``walk`` and their targets (issue 10's table).
+
+Each :class:`WalkCondition` is a command, a ground, optionally pushes or a robot unlike the model,
+and a pass rule over the per-seed metrics of :func:`lorm.evaluation.metrics.compute_metrics`. A
+fall in any episode fails every row. ``bench/evaluate_walk.py`` runs them all on held-out seeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lorm.envs.config import LormConfig, PushConfig, RandomizationConfig
+from lorm.terrain import TerrainConfig
+
+Metrics = list[dict]
+
+
+def _accuracy(at_least: float) -> Callable[[Metrics], tuple[float, bool]]:
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        worst = min(m["tracking_accuracy"] for m in ms)
+        return worst, worst >= at_least
+
+    rule.__doc__ = f"tracking accuracy >= {at_least:.0%} in every episode"
+    return rule
+
+
+def _yaw_rate_within(fraction: float) -> Callable[[Metrics], tuple[float, bool]]:
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        errs = [abs(m["mean_yaw_rate_radps"] - m["command"][2]) / abs(m["command"][2]) for m in ms]
+        return max(errs), max(errs) <= fraction
+
+    rule.__doc__ = f"mean yaw rate within {fraction:.0%} of the command in every episode"
+    return rule
+
+
+def _vy_within(tol: float) -> Callable[[Metrics], tuple[float, bool]]:
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        errs = [abs(m["mean_body_vy_mps"] - m["command"][1]) for m in ms]
+        return max(errs), max(errs) <= tol
+
+    rule.__doc__ = f"mean sideways speed within {tol} m/s of the command in every episode"
+    return rule
+
+
+def _speed_at_least(v: float) -> Callable[[Metrics], tuple[float, bool]]:
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        worst = min(m["mean_body_vx_mps"] for m in ms)
+        return worst, worst >= v
+
+    rule.__doc__ = f"mean forward speed >= {v} m/s in every episode"
+    return rule
+
+
+def _no_fall(ms: Metrics) -> tuple[float, bool]:
+    """no fall in any episode"""
+    falls = sum(bool(m["fell"]) for m in ms)
+    return float(falls), falls == 0
+
+
+@dataclass(frozen=True)
+class WalkCondition:
+    name: str
+    command: tuple[float, float, float]
+    rule: Callable[[Metrics], tuple[float, bool]]
+    target: str  # the target as issue 10 states it
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)
+    pushes: PushConfig = field(default_factory=PushConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+
+    def config(self, trained: LormConfig) -> LormConfig:
+        from lorm.evaluation.runner import evaluation_config
+
+        cmd = dataclasses.replace(trained.command, fixed=self.command, schedule=())
+        return evaluation_config(
+            trained, command=cmd, terrain=self.terrain, pushes=self.pushes,
+            randomization=self.randomization,
+        )  # fmt: skip
+
+    def judge(self, metrics: Metrics) -> tuple[float, bool]:
+        value, ok = self.rule(metrics)
+        return value, ok and not any(m["fell"] for m in metrics)
+
+
+def _robot(**terms) -> RandomizationConfig:
+    return RandomizationConfig(**{k: (v, v) for k, v in terms.items()})
+
+
+SLOPE = 0.1  # [rad]
+PAPER_PUSHES = PushConfig(force_x=10.0, force_y=6.0, interval=200, duration=8, start=100)
+
+WALK_CONDITIONS: tuple[WalkCondition, ...] = (
+    *(
+        WalkCondition(f"plain vx={v}", (v, 0.0, 0.0), _accuracy(0.95), ">= 95 %, no fall")
+        for v in (0.1, 0.2, 0.3, 0.4)
+    ),
+    WalkCondition("plain vx=0.6", (0.6, 0.0, 0.0), _accuracy(0.90), ">= 90 %, no fall"),
+    WalkCondition("vx=0.2 wz=+0.3", (0.2, 0.0, 0.3), _yaw_rate_within(0.2), "yaw rate ±20 %"),
+    WalkCondition("vx=0.2 wz=-0.3", (0.2, 0.0, -0.3), _yaw_rate_within(0.2), "yaw rate ±20 %"),
+    WalkCondition("vx=0.1 vy=+0.05", (0.1, 0.05, 0.0), _vy_within(0.02), "v_y ±0.02 m/s"),
+    WalkCondition("vx=0.1 vy=-0.05", (0.1, -0.05, 0.0), _vy_within(0.02), "v_y ±0.02 m/s"),
+    WalkCondition(
+        "slope-up 0.1 vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.94), ">= 94 %, no fall",
+        terrain=TerrainConfig("slope-up", angle=SLOPE),
+    ),  # fmt: skip
+    WalkCondition(
+        "slope-down 0.1 vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.89), ">= 89 %, no fall",
+        terrain=TerrainConfig("slope-down", angle=SLOPE),
+    ),  # fmt: skip
+    WalkCondition(
+        "slope series vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.95), ">= 95 %, no fall",
+        terrain=TerrainConfig("slopes", angle=SLOPE),
+    ),  # fmt: skip
+    WalkCondition(
+        "uneven 2 cm vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.95), ">= 95 %, no fall",
+        terrain=TerrainConfig("uneven", amplitude=0.02, seed=0),
+    ),  # fmt: skip
+    WalkCondition(
+        "uneven 2 cm vx=0.6", (0.6, 0.0, 0.0), _speed_at_least(0.453), ">= 0.453 m/s, no fall",
+        terrain=TerrainConfig("uneven", amplitude=0.02, seed=0),
+    ),  # fmt: skip
+    WalkCondition(
+        "pushes 10/6 N vx=0.3", (0.3, 0.0, 0.0), _no_fall, "no fall", pushes=PAPER_PUSHES
+    ),
+    *(
+        WalkCondition(
+            f"{label} vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.90), ">= 90 %, no fall",
+            randomization=_robot(**{term: value}),
+        )  # fmt: skip
+        for label, term, value in (
+            ("mass x0.9", "mass_scale", 0.9),
+            ("mass x1.1", "mass_scale", 1.1),
+            ("friction 0.5", "friction", 0.5),
+            ("friction 1.5", "friction", 1.5),
+            ("kp x0.8", "kp_scale", 0.8),
+            ("kp x1.2", "kp_scale", 1.2),
+        )
+    ),
+)
+
+
+def evaluate_conditions(
+    policy, seeds: tuple[int, ...], steps: int = 1440, conditions=WALK_CONDITIONS, log=None
+) -> list[dict]:
+    """Run every condition on ``seeds``; one result dict per condition."""
+    from lorm.evaluation.metrics import compute_metrics
+    from lorm.evaluation.runner import run_episodes
+
+    results = []
+    for cond in conditions:
+        episodes = run_episodes(policy, cond.config(policy.env_config), steps, seeds, policy.name)
+        metrics = [compute_metrics(r) for r, _ in episodes]
+        value, ok = cond.judge(metrics)
+        row = {
+            "condition": cond.name,
+            "command": list(cond.command),
+            "target": cond.target,
+            "rule": cond.rule.__doc__,
+            "value": value,
+            "passed": ok,
+            "falls": sum(bool(m["fell"]) for m in metrics),
+            "seeds": list(seeds),
+            "mean_body_vx_mps": float(np.mean([m["mean_body_vx_mps"] for m in metrics])),
+            "mean_body_vy_mps": float(np.mean([m["mean_body_vy_mps"] for m in metrics])),
+            "mean_yaw_rate_radps": float(np.mean([m["mean_yaw_rate_radps"] for m in metrics])),
+            "tracking_accuracy": [m["tracking_accuracy"] for m in metrics],
+        }
+        results.append(row)
+        if log is not None:
+            log(row)
+    return results
+
+
+def markdown_table(results: list[dict]) -> str:
+    lines = [
+        "| condition | command (v_x, v_y, ω_z) | target | worst episode | mean v_x | mean v_y | "
+        "mean ω_z | falls | met |",
+        "|---|---|---|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in results:
+        c = ", ".join(f"{v:g}" for v in r["command"])
+        lines.append(
+            f"| {r['condition']} | ({c}) | {r['target']} | {r['value']:.3f} | "
+            f"{r['mean_body_vx_mps']:.3f} | {r['mean_body_vy_mps']:+.3f} | "
+            f"{r['mean_yaw_rate_radps']:+.3f} | {r['falls']}/{len(r['seeds'])} | "
+            f"{'yes' if r['passed'] else '**no**'} |"
+        )
+    return "\n".join(lines)

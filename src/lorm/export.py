@@ -1,0 +1,288 @@
+"""``lorm export``: turn a checkpoint of a training run into a policy file, metadata written by code.
+
+A run folder (``lorm train --out RUN``) holds ``config.json`` (env and training settings, the
+training command), ``progress.csv`` (the learning curve with its wall-clock) and
+``checkpoints/<steps>/`` (``model.zip``, ``obs_norm.npz``). :func:`export_run` picks one checkpoint,
+by its steps, the latest, or by a selection rule evaluated on *selection* seeds, and writes
+``OUT.zip`` and ``OUT.json``. Every field of the JSON comes from the run or from this code:
+
+=================  ==============================================================================
+key                meaning
+=================  ==============================================================================
+env_config         the env settings the policy was trained with
+obs_norm           observation normalisation (mean, var, clip) of the checkpoint
+train              training settings (TrainConfig) and ``steps`` of the checkpoint
+provenance         ``train_command`` (as run), ``export_command`` (this export, as run),
+                   ``run_command`` (a command line that regenerates the run), ``train_git``
+                   (commit and dirty flag at training), git ``commit`` and ``dirty`` at export, ``robot_checksum``, ``reference_sha256`` (the reference files the
+                   env reads), ``train_wall_s`` and ``train_samples`` at the checkpoint, the
+                   versions of the training environment
+selection          ``rule``, ``seeds``, ``candidates`` (steps) and each candidate's ``score``
+description        one generated line: task, ground, randomization, steps
+=================  ==============================================================================
+
+Selection rules (:data:`SELECTION_RULES`) score a checkpoint on the selection seeds, in the policy's
+evaluation config (no noise, pushes or randomization), 1440 steps each; a fall scores 0:
+
+- ``speed``: mean forward speed (task fast);
+- ``tracking``: mean tracking accuracy at the trained target speed (task track);
+- ``command-tracking``: mean tracking accuracy over the commands :data:`SELECTION_COMMANDS` on
+  plain ground (task command).
+
+Report a selected policy on other seeds than those that selected it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
+from lorm.policies import FORMAT_VERSION, Policy, write_policy_files
+
+SELECTION_RULES = ("latest", "speed", "tracking", "command-tracking")
+DEFAULT_SELECTION_SEEDS = (100, 101, 102)
+SELECTION_COMMANDS = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0), (0.5, 0.0, 0.0), (0.2, 0.0, 0.3))
+
+
+def list_checkpoints(run_dir: Path | str) -> dict[int, Path]:
+    """Complete checkpoints of a run, by steps (a folder without ``model.zip`` is skipped)."""
+    root = Path(run_dir) / "checkpoints"
+    out = {}
+    for path in sorted(root.glob("[0-9]*")):
+        if (path / "model.zip").is_file() and (path / "obs_norm.npz").is_file():
+            out[int(path.name)] = path
+    return out
+
+
+def read_run_config(run_dir: Path | str) -> dict:
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{run_dir} is not a training run folder (no config.json)")
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"run config {path} is corrupt: {exc}") from exc
+
+
+def checkpoint_metadata(checkpoint: Path, run_config: dict, steps: int) -> dict:
+    """The policy metadata of a checkpoint before provenance: env, obs norm and train settings."""
+    with np.load(checkpoint / "obs_norm.npz") as z:
+        norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
+    env_cfg = config_from_dict(run_config["env"])
+    from lorm.envs.core import ACT_DIM, observation_size
+
+    return {
+        "format_version": FORMAT_VERSION,
+        "obs_dim": observation_size(env_cfg),
+        "act_dim": ACT_DIM,
+        "env_config": config_to_dict(env_cfg),
+        "obs_norm": norm,
+        "train": {"steps": steps, **run_config.get("train", {})},
+    }
+
+
+def load_checkpoint_policy(checkpoint: Path | str) -> Policy:
+    """A checkpoint folder ``RUN/checkpoints/<steps>`` as a :class:`Policy`."""
+    from stable_baselines3 import PPO
+
+    checkpoint = Path(checkpoint)
+    run_dir = checkpoint.parent.parent
+    meta = checkpoint_metadata(checkpoint, read_run_config(run_dir), int(checkpoint.name))
+    model = PPO.load(checkpoint / "model.zip", device="cpu")
+    policy = Policy(checkpoint / "model.zip", model, meta)
+    policy.name = f"{run_dir.name}@{int(checkpoint.name)}"
+    return policy
+
+
+def git_state() -> dict:
+    """Commit and dirty flag of the source tree lorm runs from (None outside a git checkout)."""
+    src = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=src, capture_output=True, text=True, timeout=10
+        )
+        if commit.returncode != 0:
+            return {"commit": None, "dirty": None}
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=src,
+            capture_output=True, text=True, timeout=10,
+        )  # fmt: skip
+        return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def reference_files(cfg: LormConfig) -> list[Path]:
+    """The reference files an env with ``cfg`` reads."""
+    from lorm.reference.commanded import grid_path
+    from lorm.reference.motion import reference_path
+
+    files = [reference_path(cfg.servo)]
+    if cfg.task == "command" and cfg.command.reference == "grid":
+        files.append(grid_path(cfg.servo))
+    return files
+
+
+def _progress_at(run_dir: Path, steps: int) -> tuple[float | None, int]:
+    from lorm.training.train import read_progress
+
+    rows = [r for r in read_progress(run_dir) if r["steps"] <= steps]
+    return (rows[-1]["wall_s"] if rows else None), steps
+
+
+def regenerate_command(run_config: dict) -> str:
+    """A command line that trains the same run again: the recorded one, with the executable
+    written as ``lorm``."""
+    argv = list(run_config.get("command") or [])
+    if argv:
+        argv[0] = "lorm"
+    return shlex.join(argv)
+
+
+def describe(cfg: LormConfig, steps: int) -> str:
+    if cfg.task == "command":
+        c = cfg.command
+        what = (
+            f"task command v_x {c.vx_range[0]:g}..{c.vx_range[1]:g} m/s, v_y "
+            f"{c.vy_range[0]:g}..{c.vy_range[1]:g} m/s, w_z {c.wz_range[0]:g}..{c.wz_range[1]:g} "
+            f"rad/s, {c.reference} reference"
+        )
+    elif cfg.task == "track":
+        what = f"task track {cfg.target_speed:g} m/s"
+    else:
+        what = "task fast"
+    rz = cfg.randomization
+    ground = "+".join(t.name for t in rz.terrains) if rz.terrains else cfg.terrain.name
+    extras = [f"on {ground}"]
+    if rz.model_terms:
+        extras.append("randomized " + ", ".join(rz.model_terms))
+    if rz.obs_noise:
+        extras.append(f"observation noise x{rz.obs_noise:g}")
+    if rz.latency_max:
+        extras.append(f"latency up to {rz.latency_max:g} step")
+    if cfg.pushes.enabled:
+        p = cfg.pushes
+        extras.append(f"pushes {p.force_x:g}/{p.force_y:g} N every {p.interval} steps")
+    return f"{what}, " + ", ".join(extras) + f", {steps / 1e6:.2f}M steps"
+
+
+def score_policy(policy: Policy, rule: str, seeds: tuple[int, ...], steps: int = 1440) -> float:
+    """The selection score of ``rule`` (see the module doc) on ``seeds``."""
+    from lorm.evaluation.metrics import compute_metrics
+    from lorm.evaluation.runner import evaluation_config, run_episode
+
+    cfg = evaluation_config(policy.env_config)
+    if rule == "command-tracking":
+        configs = [
+            evaluation_config(
+                policy.env_config,
+                command=dataclasses.replace(policy.env_config.command, fixed=c, schedule=()),
+            )
+            for c in SELECTION_COMMANDS
+        ]
+    else:
+        configs = [cfg]
+    scores = []
+    for env_cfg in configs:
+        for seed in seeds:
+            rollout, _ = run_episode(policy, env_cfg, steps=steps, seed=seed, label=policy.name)
+            m = compute_metrics(rollout)
+            if m["fell"]:
+                scores.append(0.0)
+            elif rule == "speed":
+                scores.append(m["mean_speed_mps"] or 0.0)
+            else:
+                scores.append(m["tracking_accuracy"] or 0.0)
+    return float(np.mean(scores))
+
+
+def check_rule(rule: str, cfg: LormConfig) -> None:
+    valid = {"speed": "fast", "tracking": "track", "command-tracking": "command"}
+    if rule not in SELECTION_RULES:
+        raise ValueError(f"--best {rule!r}: valid rules are {', '.join(SELECTION_RULES)}")
+    if rule in valid and cfg.task != valid[rule]:
+        raise ValueError(
+            f"--best {rule}: this rule is for task {valid[rule]} runs; the run's task is {cfg.task}"
+        )
+
+
+def export_run(
+    run_dir: Path | str,
+    out: Path | str,
+    steps: int | None = None,
+    best: str | None = None,
+    seeds: tuple[int, ...] = DEFAULT_SELECTION_SEEDS,
+    candidates: int = 4,
+    log=None,
+) -> Path:
+    """Write ``out`` (.zip) and its .json from a checkpoint of ``run_dir``: the one at ``steps``,
+    the best of the last ``candidates`` by rule ``best``, or the latest. Returns ``out``."""
+    run_dir, out = Path(run_dir), Path(out)
+    if out.suffix != ".zip":
+        raise ValueError(f"--out {str(out)!r}: a policy file name must end in .zip")
+    run_config = read_run_config(run_dir)
+    env_cfg = config_from_dict(run_config["env"])
+    ckpts = list_checkpoints(run_dir)
+    if not ckpts:
+        raise FileNotFoundError(f"{run_dir} has no complete checkpoint")
+    rule = best or "latest"
+    check_rule(rule, env_cfg)
+    if steps is not None and best is not None:
+        raise ValueError("give --steps or --best, not both")
+    scores: dict[int, float] = {}
+    if steps is not None:
+        if steps not in ckpts:
+            raise ValueError(
+                f"--steps {steps}: no such checkpoint in {run_dir}; have {sorted(ckpts)}"
+            )
+        chosen, rule = steps, f"steps={steps}"
+    elif rule == "latest":
+        chosen = max(ckpts)
+    else:
+        pool = sorted(ckpts)[-candidates:]
+        for s in pool:
+            scores[s] = score_policy(load_checkpoint_policy(ckpts[s]), rule, tuple(seeds))
+            if log is not None:
+                log(f"checkpoint {s}: {rule} score {scores[s]:.4f} on seeds {list(seeds)}")
+        chosen = max(pool, key=lambda s: (scores[s], s))
+    meta = checkpoint_metadata(ckpts[chosen], run_config, chosen)
+    wall, samples = _progress_at(run_dir, chosen)
+    meta["provenance"] = {
+        "train_command": run_config.get("command"),
+        "train_git": run_config.get("git"),
+        "run_command": regenerate_command(run_config),
+        "export_command": shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None,
+        **git_state(),
+        "robot_checksum": _robot_checksum(env_cfg),
+        "reference_sha256": {p.name: _sha256(p) for p in reference_files(env_cfg)},
+        "train_wall_s": wall,
+        "train_samples": samples,
+        "versions": run_config.get("versions"),
+    }
+    meta["selection"] = {
+        "rule": rule,
+        "seeds": list(seeds) if scores else [],
+        "candidates": sorted(scores) if scores else [chosen],
+        "scores": {str(k): v for k, v in scores.items()},
+        "chosen_steps": chosen,
+    }
+    meta["description"] = describe(env_cfg, chosen)
+    return write_policy_files(ckpts[chosen] / "model.zip", out, meta)
+
+
+def _robot_checksum(cfg: LormConfig) -> str:
+    from lorm.robot.model import robot_checksum
+
+    return robot_checksum(cfg.servo, cfg.timestep)

@@ -1,0 +1,337 @@
+"""Task "command" (velocity commands, the commanded reference grid) and domain randomization."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lorm.envs  # noqa: F401  (registers lorm/DarwinOP-v0)
+from lorm.envs import ENV_ID, LormConfig
+from lorm.envs.config import CommandConfig, RandomizationConfig, config_from_dict, config_to_dict
+from lorm.envs.core import COMMAND_MIRROR, OBS_DIM, STATE_DIM, LormBatch, observation_size
+from lorm.evaluation.metrics import body_velocities, compute_metrics
+from lorm.evaluation.rollout import Rollout
+from lorm.evaluation.runner import run_episode, run_episodes
+from lorm.reference.commanded import ENGINE_GRID, engine_command, load_reference_grid
+from lorm.rewards import command_velocity_terms
+from lorm.robot.constants import CONTROL_DT, HALF_PHASES, NUM_PHASES
+from lorm.robot.state import quat_to_euler
+from lorm.symmetry import STATE_LAYOUT, mirror_state
+from lorm.terrain import TerrainConfig
+
+YAW = STATE_LAYOUT["euler"].start + 2
+MIXED = (
+    TerrainConfig("plain"), TerrainConfig("slope-up", angle=0.1), TerrainConfig("uneven", seed=1)
+)
+RANDOM = RandomizationConfig(
+    mass_scale=(0.85, 1.15), friction=(0.4, 1.6), kp_scale=(0.75, 1.25),
+    damping_scale=(0.5, 2.0), frictionloss_scale=(0.5, 2.0), obs_noise=1.0, latency_max=1.0,
+    terrains=MIXED,
+)  # fmt: skip
+
+
+def _cmd(**kw) -> LormConfig:
+    return LormConfig(task="command", **kw)
+
+
+# --- config ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"vx_range": (0.5, 0.1)}, "vx_range"),
+        ({"vy_range": (-1.0, 0.1)}, "vy_range"),
+        ({"zero_prob": 1.5}, "zero_prob"),
+        ({"resample_min": 10, "resample_max": 5}, "resample"),
+        ({"fixed": (0.1, 0.0)}, "fixed"),
+        ({"fixed": (float("nan"), 0.0, 0.0)}, "fixed"),
+        ({"schedule": ((1.0, 0.1, 0, 0),)}, "start at 0"),
+        ({"schedule": ((0.0, 0.1, 0, 0), (0.0, 0.2, 0, 0))}, "increase"),
+        ({"schedule": ((0.0, 0.1, 0),)}, "4 finite numbers"),
+        ({"fixed": (0.1, 0, 0), "schedule": ((0.0, 0.1, 0, 0),)}, "both"),
+        ({"reference": "magic"}, "command.reference"),
+        ({"vy_sigma": 0.0}, "vy_sigma"),
+    ],
+)
+def test_bad_command_config_names_the_field(changes, message):
+    with pytest.raises(ValueError, match=message):
+        CommandConfig(**changes)
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"mass_scale": (1.2, 0.8)}, "mass_scale"),
+        ({"friction": (0.0, 1.0)}, "friction"),
+        ({"obs_noise": -1.0}, "obs_noise"),
+        ({"latency_max": 2.0}, "latency_max"),
+        ({"terrains": ({"name": "lava"},)}, "unknown terrain"),
+        ({"terrains": (TerrainConfig("uneven"), TerrainConfig("uneven", seed=2))}, "one uneven"),
+    ],
+)
+def test_bad_randomization_config_names_the_field(changes, message):
+    with pytest.raises(ValueError, match=message):
+        RandomizationConfig(**changes)
+
+
+def test_command_task_needs_the_exact_mirror():
+    with pytest.raises(ValueError, match="mirror 'exact'"):
+        _cmd(mirror="joints")
+    with pytest.raises(ValueError, match="reference\\+state-action"):
+        _cmd(symmetry="reference")
+
+
+def test_config_round_trips_through_plain_data():
+    cfg = _cmd(
+        command=CommandConfig(schedule=((0.0, 0.1, 0.0, 0.0), (2.0, 0.3, 0.0, 0.2))),
+        randomization=RANDOM,
+    )
+    data = json.loads(json.dumps(config_to_dict(cfg)))
+    assert config_from_dict(data) == cfg
+
+
+# --- the commanded reference ---------------------------------------------------------------------
+
+
+def test_engine_command_is_clipped_to_the_grid():
+    e = engine_command(np.array([[10.0, -10.0, 10.0], [0.0, 0.0, 0.0]]))
+    assert e[0].tolist() == [ENGINE_GRID[k][i] for k, i in
+                             (("x_move_m", -1), ("y_move_m", 0), ("a_move_rad", -1))]  # fmt: skip
+    assert np.all(e[1] == 0.0)
+
+
+def test_grid_lookup_at_a_grid_point_is_the_recorded_cycle():
+    grid = load_reference_grid()
+    ix, iy, ia = 2, 1, 2  # x = 20 mm, no side step, no turn: the paper's reference command
+    cmd = np.array([[ENGINE_GRID["x_move_m"][ix] / engine_command(np.array([1.0, 0, 0]))[0], 0, 0]])
+    ref = grid.lookup(cmd, symmetrized=False)
+    np.testing.assert_allclose(ref["actions"][0], grid.actions[ix, iy, ia], atol=1e-12)
+    states = grid.states[ix, iy, ia].copy()
+    states[:, YAW] = 0.0
+    np.testing.assert_allclose(ref["states"][0], states, atol=1e-12)
+
+
+def test_symmetrized_lookup_mirrors_the_mirrored_command():
+    grid = load_reference_grid()
+    cmd = np.array([[0.05, 0.01, 0.2]])
+    sym = grid.lookup(cmd, symmetrized=True)
+    mirrored = grid.lookup(cmd * COMMAND_MIRROR, symmetrized=False)
+    h = HALF_PHASES
+    np.testing.assert_allclose(sym["states"][0, h:], mirror_state(mirrored["states"][0, :h]))
+    raw = grid.lookup(cmd, symmetrized=False)
+    np.testing.assert_allclose(sym["actions"][0, :h], raw["actions"][0, :h])
+    quat = sym["qpos"][0, :, 3:7]
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0)
+
+
+# --- the env --------------------------------------------------------------------------------------
+
+
+def test_check_env_and_observation_size():
+    env = gymnasium.make(ENV_ID, task="command")
+    assert env.observation_space.shape == (OBS_DIM + 3,)
+    assert observation_size(_cmd()) == 74 and observation_size(LormConfig()) == 71
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*infinity.*")
+        check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_command_in_the_observation_is_mirrored_with_the_state():
+    cmd = (0.3, 0.05, -0.2)
+    sim = LormBatch(_cmd(seed=0, command=CommandConfig(fixed=cmd)), num_envs=NUM_PHASES)
+    sim.seed(np.arange(NUM_PHASES), list(range(NUM_PHASES)))
+    obs = sim.reset()
+    for i, phase in enumerate(sim.phase):
+        want = np.array(cmd) * (COMMAND_MIRROR if phase >= HALF_PHASES else 1.0)
+        np.testing.assert_allclose(obs[i, OBS_DIM:], want, atol=1e-6)
+        assert obs[i, OBS_DIM - 1] == phase % HALF_PHASES
+
+
+def test_commanded_heading_integrates_the_turn_rate_and_yaw_is_measured_from_it():
+    sim = LormBatch(_cmd(seed=1, command=CommandConfig(fixed=(0.0, 0.0, 0.4))), num_envs=1)
+    sim.reset()
+    for _ in range(10):
+        sim.step(np.zeros((1, 12)))
+    assert sim.heading_cmd[0] == pytest.approx(10 * 0.4 * CONTROL_DT)
+    yaw = quat_to_euler(sim.qpos[0, 3:7])[2]
+    assert sim.state[0, YAW] == pytest.approx(yaw - sim.heading_cmd[0], abs=1e-12)
+
+
+def test_schedule_is_followed():
+    rows = ((0.0, 0.0, 0.0, 0.0), (0.32, 0.2, 0.0, 0.0), (0.64, 0.3, 0.0, 0.1))
+    sim = LormBatch(_cmd(seed=0, command=CommandConfig(schedule=rows)), num_envs=1)
+    sim.reset()
+    seen = []
+    for _ in range(25):
+        seen.append(sim.command[0].copy())
+        sim.step(np.zeros((1, 12)))
+    assert np.all(seen[0] == 0) and np.all(seen[9] == 0)  # steps 0-9 start before 0.32 s
+    assert seen[10].tolist() == [0.2, 0.0, 0.0] and seen[20].tolist() == [0.3, 0.0, 0.1]
+
+
+def test_random_commands_are_redrawn_within_their_ranges():
+    c = CommandConfig(resample_min=5, resample_max=5, zero_prob=0.0, lateral_prob=1.0,
+                      turn_prob=1.0)  # fmt: skip
+    sim = LormBatch(_cmd(seed=0, command=c), num_envs=4)
+    sim.reset()
+    first = sim.command.copy()
+    for _ in range(5):
+        sim.step(np.zeros((4, 12)))
+    assert not np.array_equal(first, sim.command)
+    for cmd in (first, sim.command):
+        assert np.all((cmd[:, 0] >= 0) & (cmd[:, 0] <= 0.6))
+        assert np.all(np.abs(cmd[:, 1]) <= 0.1) and np.all(np.abs(cmd[:, 2]) <= 0.5)
+
+
+def test_command_rewards_peak_at_the_command():
+    c = CommandConfig()
+    cmd = np.array([[0.3, 0.05, -0.2]] * 3)
+    dx = np.array([0.3 * CONTROL_DT, 0.0, 0.3 * CONTROL_DT])
+    r_vx, r_vy, r_wz = command_velocity_terms(dx, np.array([0.05, 0, 0.05]),
+                                              np.array([-0.2, 0, 0.3]), cmd, c)  # fmt: skip
+    assert r_vx[0] == r_vy[0] == r_wz[0] == 1.0
+    assert r_vx[1] < 1 and r_vy[1] < 1 and r_wz[2] < r_wz[1] < 1
+
+
+def _run(cfg: LormConfig, n: int, steps: int = 60):
+    sim = LormBatch(cfg, num_envs=n, nthread=2)
+    sim.seed(np.arange(n), [10 + i for i in range(n)])
+    sim.reset()
+    rng = np.random.default_rng(0)
+    out = []
+    for _ in range(steps):
+        a = rng.uniform(-0.2, 0.2, (n, 12))
+        obs, r, term, trunc, _ = sim.step(a)
+        out.append((obs.copy(), r.copy()))
+        done = np.flatnonzero(term | trunc)
+        if len(done):
+            sim.reset(done)
+    return sim, out
+
+
+def test_randomized_batch_equals_single_envs():
+    cfg = _cmd(seed=0, randomization=RANDOM, action_noise_std=0.01)
+    n = 3
+    _, batch = _run(cfg, n)
+    for i in range(n):
+        # a single env seeded like simulation i of the batch sees the same robot and ground
+        sim = LormBatch(cfg, num_envs=1)
+        sim.seed(np.array([0]), [10 + i])
+        sim.reset()
+        rng = np.random.default_rng(0)
+        for obs, r in batch:
+            a = rng.uniform(-0.2, 0.2, (n, 12))[i : i + 1]
+            o1, r1, term, trunc, _ = sim.step(a)
+            np.testing.assert_array_equal(o1[0], obs[i])
+            assert r1[0] == r[i]
+            if term[0] or trunc[0]:
+                sim.reset(np.array([0]))
+
+
+def test_randomization_writes_per_simulation_model_fields():
+    sim = LormBatch(_cmd(seed=0, randomization=RANDOM), num_envs=4)
+    sim.reset()
+    base = sim.model
+    mass = sim.batch.expanded("body_mass")
+    ratio = mass[:, 1:] / base.body_mass[1:]
+    assert np.all((ratio >= 0.85) & (ratio <= 1.15)) and not np.allclose(ratio, 1.0)
+    friction = sim.batch.expanded("geom_friction")[:, :, 0]
+    assert np.all((friction >= 0.4) & (friction <= 1.6))
+    assert len(set(friction[:, 0].tolist())) == 4  # one value per simulation
+    kp = sim.batch.expanded("actuator_gainprm")[:, :, 0] / base.actuator_gainprm[:, 0]
+    bias = sim.batch.expanded("actuator_biasprm")[:, :, 1] / base.actuator_biasprm[:, 1]
+    np.testing.assert_allclose(kp, bias)
+    assert np.all((kp >= 0.75) & (kp <= 1.25))
+    assert np.all((sim.latency >= 0) & (sim.latency <= sim.config.substeps))
+    contype = sim.batch.expanded("geom_contype")
+    for i, k in enumerate(sim.terrain_id):  # only the simulation's own terrain collides
+        for j, geoms in enumerate(sim.randomizer.terrain_geoms):
+            assert np.all((contype[i, geoms] != 0) == (j == k))
+
+
+def test_each_simulation_stands_on_its_own_terrain():
+    cfg = _cmd(seed=0, randomization=RandomizationConfig(terrains=MIXED))
+    sim = LormBatch(cfg, num_envs=8)
+    sim.reset()
+    x, y = np.full(8, 5.0), np.zeros(8)
+    h = sim.ground_height(x, y, slice(None))
+    for i, k in enumerate(sim.terrain_id):
+        assert h[i] == pytest.approx(float(sim.terrains[k].height(x[:1], y[:1])[0]))
+    assert len(set(sim.terrain_id.tolist())) > 1
+
+
+def test_full_latency_applies_the_previous_targets_for_the_whole_step():
+    cfg = _cmd(seed=0, command=CommandConfig(fixed=(0.2, 0, 0)))
+    late, now = LormBatch(cfg, num_envs=1), LormBatch(cfg, num_envs=1)
+    for sim in (late, now):
+        sim.reset()
+    late.latency[:] = cfg.substeps
+    a1, a2 = np.full((1, 12), 0.3), np.full((1, 12), -0.3)
+    late.step(a1)
+    now.step(np.zeros((1, 12)))  # the reset targets are late's previous targets
+    np.testing.assert_array_equal(late.qpos, now.qpos)
+    first = late.prev_targets.copy()  # the targets the policy asked for in step 1
+    late.step(a2)
+    np.testing.assert_array_equal(late.ctrl, first)  # ... acted during step 2
+
+
+def test_observation_noise_only_changes_the_observation():
+    quiet = _cmd(seed=0, command=CommandConfig(fixed=(0.2, 0, 0)))
+    noisy = dataclasses.replace(quiet, randomization=RandomizationConfig(obs_noise=1.0))
+    a, b = LormBatch(quiet, num_envs=1), LormBatch(noisy, num_envs=1)
+    oa, ob = a.reset(), b.reset()
+    assert not np.array_equal(oa[0, :STATE_DIM], ob[0, :STATE_DIM])
+    np.testing.assert_array_equal(oa[0, STATE_DIM:], ob[0, STATE_DIM:])
+    np.testing.assert_array_equal(a.qpos, b.qpos)
+
+
+# --- evaluation -----------------------------------------------------------------------------------
+
+
+def test_run_episodes_equals_run_episode_per_seed():
+    cfg = _cmd(command=CommandConfig(fixed=(0.2, 0.0, 0.1)))
+    zero = lambda obs: np.zeros((len(obs), 12))  # noqa: E731
+    batch = run_episodes(zero, cfg, steps=80, seeds=[3, 4])
+    for seed, (rollout, summary) in zip([3, 4], batch, strict=True):
+        single, s1 = run_episode(zero, cfg, steps=80, seed=seed)
+        np.testing.assert_array_equal(single.qpos, rollout.qpos)
+        np.testing.assert_array_equal(single.command, rollout.command)
+        assert summary["termination"] == s1["termination"]
+
+
+def test_body_velocities_of_a_circle():
+    n, dt, v, w = 400, CONTROL_DT, 0.2, 0.5
+    t = np.arange(n + 1) * dt
+    yaw = w * t
+    x, y = v / w * np.sin(yaw), v / w * (1 - np.cos(yaw))
+    zeros = np.zeros((n + 1, 3))
+    rollout = Rollout(
+        base_pos=np.stack([x, y, np.full_like(x, 0.3)], 1), euler=np.stack([0 * t, 0 * t, yaw], 1),
+        base_lin_vel=zeros, base_ang_vel=zeros, joint_pos=np.zeros((n + 1, 20)),
+        qpos=np.zeros((n + 1, 7)), push_force=zeros, control_dt=dt, terrain="plain", seed=0,
+        target_speed_mps=v, fall_step=None, steps=n, command=np.tile([v, 0.0, w], (n + 1, 1)),
+    )  # fmt: skip
+    _, vel = body_velocities(rollout)
+    np.testing.assert_allclose(vel[:, 0], v, rtol=1e-3)
+    np.testing.assert_allclose(vel[:, 1], 0, atol=1e-4)
+    np.testing.assert_allclose(vel[:, 2], w, rtol=1e-9)
+    m = compute_metrics(rollout)
+    assert m["command"] == [v, 0.0, w]
+    assert m["tracking_accuracy"] == pytest.approx(1.0, abs=1e-3)
+    assert m["mean_yaw_rate_radps"] == pytest.approx(w)
+
+
+def test_rollout_command_round_trips(tmp_path):
+    cfg = _cmd(command=CommandConfig(fixed=(0.2, 0.0, 0.0)))
+    rollout, _ = run_episode(lambda o: np.zeros((1, 12)), cfg, steps=20, seed=0)
+    path = rollout.save(tmp_path / "r.npz")
+    back = Rollout.load(path)
+    np.testing.assert_array_equal(back.command, rollout.command)
+    assert back.target_speed_mps == 0.2
