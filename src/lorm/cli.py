@@ -313,6 +313,14 @@ def cmd_eval(args) -> None:
 def cmd_policies(args) -> None:
     from lorm.policies import shipped_policies
 
+    if args.refresh_regression:
+        from lorm.export import refresh_regression
+
+        for name in args.refresh_regression:
+            rec = refresh_regression(name)
+            print(f"{name}: regression episode seed {rec['seed']}, {rec['steps']} steps on "
+                  f"{rec['terrain']}: {rec['metrics']}")  # fmt: skip
+        return
     shipped = shipped_policies()
     rows = {}
     for name, path in shipped.items():
@@ -478,6 +486,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("policies", help="list shipped policies")
     p.add_argument("--json", action="store_true", help="with provenance and selection")
+    p.add_argument(
+        "--refresh-regression", nargs="+", metavar="POLICY",
+        help="maintainers: re-record the regression episode of these policies (after a change "
+        "that alters trajectories on purpose)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_policies)
 
     from lorm.export import DEFAULT_SELECTION_SEEDS, SELECTION_RULES

@@ -19,6 +19,9 @@ provenance         ``train_command`` (as run), ``export_command`` (this export, 
                    versions of the training environment
 selection          ``rule``, ``seeds``, ``candidates`` (steps) and each candidate's ``score``
 description        one generated line: task, ground, randomization, steps
+regression         one held-out episode (seed 7, 480 steps, own terrain) and its metrics, which
+                   ``tests/test_shipped_policies.py`` re-runs: any change that breaks the policy
+                   fails CI
 =================  ==============================================================================
 
 Selection rules (:data:`SELECTION_RULES`) score a checkpoint on the selection seeds, in the policy's
@@ -279,7 +282,61 @@ def export_run(
         "chosen_steps": chosen,
     }
     meta["description"] = describe(env_cfg, chosen)
+    out = write_policy_files(ckpts[chosen] / "model.zip", out, meta)
+    from lorm.policies import load_policy
+
+    meta["regression"] = regression_record(load_policy(out))
     return write_policy_files(ckpts[chosen] / "model.zip", out, meta)
+
+
+REGRESSION_SEED = 7  # neither a selection seed nor a reported one
+REGRESSION_STEPS = 480
+REGRESSION_COMMAND = (0.3, 0.0, 0.0)  # task command: the regression episode's command
+REGRESSION_KEYS = ("forward_distance_m", "max_lateral_deviation_m", "max_heading_deviation_deg",
+                   "fell")  # fmt: skip
+
+
+def regression_config(trained: LormConfig) -> LormConfig:
+    """The regression episode's config: the policy's evaluation config on its own terrain (plain
+    for a policy trained on a mix), the command :data:`REGRESSION_COMMAND` for task command."""
+    from lorm.evaluation.runner import evaluation_config
+
+    changes = {}
+    if trained.task == "command":
+        changes["command"] = dataclasses.replace(
+            trained.command, fixed=REGRESSION_COMMAND, schedule=()
+        )
+    return evaluation_config(trained, **changes)
+
+
+def regression_record(policy: Policy) -> dict:
+    """Run the regression episode and return what the policy's metadata records of it."""
+    from lorm.evaluation.metrics import compute_metrics
+    from lorm.evaluation.runner import run_episode
+
+    cfg = regression_config(policy.env_config)
+    rollout, _ = run_episode(policy, cfg, REGRESSION_STEPS, REGRESSION_SEED, policy.name)
+    m = compute_metrics(rollout)
+    return {
+        "seed": REGRESSION_SEED,
+        "steps": REGRESSION_STEPS,
+        "terrain": cfg.terrain.name,
+        "command": list(cfg.command.fixed) if cfg.task == "command" else None,
+        "metrics": {k: m[k] for k in REGRESSION_KEYS},
+    }
+
+
+def refresh_regression(path: Path | str) -> dict:
+    """Recompute and store the regression record of an existing policy file (its other metadata
+    is kept); for policies exported before records existed."""
+    from lorm.policies import load_policy, resolve_policy_path
+    from lorm.utils import atomic_write_text
+
+    path = resolve_policy_path(path)
+    policy = load_policy(path)
+    meta = dict(policy.meta, regression=regression_record(policy))
+    atomic_write_text(path.with_suffix(".json"), json.dumps(meta, indent=1, default=str))
+    return meta["regression"]
 
 
 def _robot_checksum(cfg: LormConfig) -> str:

@@ -94,12 +94,39 @@ class LormEnv(gym.Env):
 
     ``info["push_force"]`` is the force (x, y, z) in the world frame acting during the step.
 
+    ## Task "command" (ours: the LORM method extended to a velocity-commanded walk)
+    ``task="command"`` (options: :class:`lorm.envs.config.CommandConfig`) steers the robot with a
+    command (v_x, v_y [m/s] in the heading frame, ω_z [rad/s]), drawn at every reset and redrawn
+    every 100-300 steps in training (zero with odds 0.1), held (``command.fixed``) or scheduled
+    (``command.schedule``) in evaluation. Deviations from the paper's tasks, all marked here:
+
+    | item | task "command" |
+    |------|----------------|
+    | observation | ``Box(-inf, inf, (74,))``: the 71-D observation, then the command (71-73); with state-action symmetry the command is mirrored with the state at phases 9-17: (v_x, -v_y, -ω_z) |
+    | reference | ``command.reference="grid"``: the walking engine's cycle recorded over a grid of its step commands (``lorm.reference.commanded``), interpolated at the command; ``"fixed"``: the paper's one cycle for every command. Its yaw is 0 at every phase |
+    | yaw | state yaw (obs 5) is measured from the commanded heading ψ_c = ∫ω_z dt, not from +x |
+    | r_velocity | w_x exp(-vx_scale (Δx_h - v_x·0.032)²) + w_y exp(-((v̄_y - v_y)/σ_y)²) + w_z exp(-((ω̄_z - ω_z)/σ_z)²): Eq. 21's form per axis, Δx_h the forward step in the heading frame, v̄_y and ω̄_z averaged over the last cycle (18 steps) |
+    | heading penalty, termination | Eq. 22 and the 60° limit on the yaw from the commanded heading |
+
+    ``info`` adds ``reward_r_vx``, ``reward_r_vy``, ``reward_r_wz``, ``command`` (3) and
+    ``body_velocity`` (forward step / dt, v̄_y, ω̄_z).
+
+    ## Domain Randomization
+    Off by default and for the paper's tasks. ``randomization=RandomizationConfig(...)`` draws,
+    per simulation at every reset, link masses, contact friction, servo kp, joint damping and
+    friction loss (``mujoco.batch`` per-simulation model fields, :mod:`lorm.envs.randomization`), a
+    control latency of up to one step (the previous targets act for the first part of the step),
+    Gaussian noise on the observed state (``OBS_NOISE_STD`` × ``obs_noise``) and, with
+    ``terrains``, the episode's ground from a list (all laid in one model; a simulation collides
+    with its own only).
+
     ## Arguments
     ``gymnasium.make("lorm/DarwinOP-v0", config=LormConfig(...))`` or keyword overrides of any
     :class:`LormConfig` field, e.g. ``gymnasium.make("lorm/DarwinOP-v0", task="track")``.
 
     ## Version History
-    * v0: first version.
+    * v0: first version; task "command" and domain randomization added (the paper's tasks are
+      bit-identical to before).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1 / 0.032}

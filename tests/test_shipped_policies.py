@@ -1,0 +1,46 @@
+"""A regression test per shipped policy: its recorded held-out episode (``regression`` in its
+metadata, written by ``lorm export``) must still come out the same.
+
+Tolerance: forward distance within 1 % + 2 cm, lateral deviation within 2 cm + 5 %, heading
+deviation within 2 deg + 5 %, and the same fall/no-fall. On one machine the episode is
+bit-identical; the tolerance allows other BLAS builds and CPUs, not a changed env.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lorm.export import REGRESSION_KEYS, regression_record
+from lorm.policies import load_policy, shipped_policies
+
+SHIPPED = shipped_policies()
+
+
+def test_every_shipped_policy_has_a_regression_record():
+    assert SHIPPED, "no shipped policies found"
+    for name, path in SHIPPED.items():
+        meta = json.loads(path.with_suffix(".json").read_text())
+        assert "regression" in meta, f"{name} has no regression record; run lorm export"
+        assert set(meta["regression"]["metrics"]) == set(REGRESSION_KEYS)
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_policy_reproduces_its_recorded_episode(name):
+    policy = load_policy(name)
+    recorded = policy.meta["regression"]
+    now = regression_record(policy)
+    assert (now["seed"], now["steps"], now["terrain"]) == (
+        recorded["seed"], recorded["steps"], recorded["terrain"],
+    )  # fmt: skip
+    want, got = recorded["metrics"], now["metrics"]
+    assert got["fell"] == want["fell"], f"{name}: fell {got['fell']}, recorded {want['fell']}"
+    d = want["forward_distance_m"]
+    assert got["forward_distance_m"] == pytest.approx(d, rel=0.01, abs=0.02), name
+    assert got["max_lateral_deviation_m"] == pytest.approx(
+        want["max_lateral_deviation_m"], rel=0.05, abs=0.02
+    ), name
+    assert got["max_heading_deviation_deg"] == pytest.approx(
+        want["max_heading_deviation_deg"], rel=0.05, abs=2.0
+    ), name
