@@ -14,17 +14,17 @@ import numpy as np
 from lorm.envs.config import OBS_NOISE_STD, LormConfig
 from lorm.envs.randomization import DomainRandomizer
 from lorm.reference.motion import ReferenceMotion, load_reference
+from lorm.residual import apply_residual, residual_delta
 from lorm.rewards import RewardTerms, command_velocity_terms, compute_rewards
 from lorm.robot.constants import (
     CONTROL_DT,
-    CONTROLLED_INDEX,
     HALF_PHASES,
     NUM_CONTROLLED,
     NUM_PHASES,
 )
 from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
 from lorm.robot.state import robot_state
-from lorm.symmetry import STATE_DIM, STATE_LAYOUT, mirror_action, mirror_state
+from lorm.symmetry import STATE_DIM, STATE_LAYOUT, mirror_state
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
 COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
@@ -344,20 +344,17 @@ class LormBatch:
 
     # --- step -------------------------------------------------------------------------------
     def joint_targets(self, actions: np.ndarray, noise: bool = True) -> np.ndarray:
-        """Eq. 18: a = â + δa on the 12 controlled joints; the other 8 follow the reference."""
-        delta = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0) * self.config.action_scale
-        if self.symmetric_policy:
-            second = self.phase >= HALF_PHASES
-            delta = np.where(second[:, None], mirror_action(delta), delta)
+        """Eq. 18 (:mod:`lorm.residual`): a = â + δa on the 12 controlled joints; the other 8
+        follow the reference. (N, 12) actions -> (N, 20) joint targets [rad]."""
+        delta = residual_delta(actions, self.phase, self.config.action_scale, self.symmetric_policy)
         if noise and self.config.action_noise_std > 0:
             std = self.config.action_noise_std
             delta = delta + np.stack([rng.normal(0.0, std, ACT_DIM) for rng in self.rngs])
         if self.commanded:
-            targets = self.ref_actions[np.arange(self.num_envs), self.phase]
+            reference = self.ref_actions[np.arange(self.num_envs), self.phase]
         else:
-            targets = self.reference.actions[self.phase].copy()
-        targets[:, CONTROLLED_INDEX] += delta
-        return np.clip(targets, self.ctrl_low, self.ctrl_high)
+            reference = self.reference.actions[self.phase]
+        return apply_residual(reference, delta, self.ctrl_low, self.ctrl_high)
 
     def _update_pushes(self) -> None:
         p = self.config.pushes
