@@ -24,12 +24,12 @@ from lorm.robot.constants import (
 )
 from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
 from lorm.robot.state import robot_state
-from lorm.symmetry import STATE_DIM, STATE_LAYOUT, mirror_state
+from lorm.symmetry import COMMAND_MIRROR_SIGN, STATE_DIM, STATE_LAYOUT, mirror_state
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
 COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
 ACT_DIM = NUM_CONTROLLED
-COMMAND_MIRROR = np.array([1.0, -1.0, -1.0])  # y -> -y reflection of (v_x, v_y, ω_z)
+COMMAND_MIRROR = COMMAND_MIRROR_SIGN  # y -> -y reflection of (v_x, v_y, ω_z)
 _YAW = STATE_LAYOUT["euler"].start + 2
 
 

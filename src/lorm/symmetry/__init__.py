@@ -100,6 +100,15 @@ def mirror_state(s: np.ndarray, mode: str = "exact") -> np.ndarray:
     return s[..., perm] * sign
 
 
+# Mirror of the velocity command (v_x, v_y, ω_z) of task "command": y -> -y, so v_y and ω_z flip.
+COMMAND_MIRROR_SIGN = np.array([1.0, -1.0, -1.0])
+
+
+def mirror_command(c: np.ndarray) -> np.ndarray:
+    """Mirror (..., 3) velocity commands (v_x [m/s], v_y [m/s], ω_z [rad/s])."""
+    return c * COMMAND_MIRROR_SIGN
+
+
 def mirror_free_joint(qpos7: np.ndarray, qvel6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Reflect a free joint's pose and velocity in the plane y = 0.
 
