@@ -20,6 +20,7 @@ from lorm.envs.core import ACT_DIM, observation_size
 from lorm.utils import atomic_write_text
 
 FORMAT_VERSION = 1
+OBS_NORM_EPS = 1e-8  # std = sqrt(var + OBS_NORM_EPS), as SB3's VecNormalize
 SHIPPED_DIR = Path(__file__).resolve().parent / "data" / "policies"
 
 
@@ -57,7 +58,7 @@ class Policy:
         self.path, self.model, self.meta = path, model, meta
         norm = meta["obs_norm"]
         self.mean = np.asarray(norm["mean"]) if norm["mean"] else None
-        self.std = np.sqrt(np.asarray(norm["var"]) + 1e-8) if norm["var"] else None
+        self.std = np.sqrt(np.asarray(norm["var"]) + OBS_NORM_EPS) if norm["var"] else None
         self.clip = norm["clip"]
         self.env_config: LormConfig = config_from_dict(meta["env_config"])
         self.name = path.stem
@@ -68,6 +69,21 @@ class Policy:
             x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
         action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
         return action
+
+
+class ControllerPolicy:
+    """An exported ``.onnx`` policy run through :class:`lorm.controller.Controller`: the call
+    interface of :class:`Policy`, ``policy(obs) -> actions`` for (N, 71) observations (74 for task
+    "command"), with ``env_config``, ``name``, ``path`` and ``meta`` (the export's metadata)."""
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.path, self.meta = controller.path, controller.meta
+        self.env_config: LormConfig = config_from_dict(self.meta["env_config"])
+        self.name = self.path.stem
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.controller.actions(obs)
 
 
 def resolve_policy_path(name_or_path: str | Path) -> Path:
@@ -85,12 +101,17 @@ def resolve_policy_path(name_or_path: str | Path) -> Path:
     )
 
 
-def load_policy(name_or_path: str | Path) -> Policy:
-    """Load a policy by path (``.zip``, or a run folder holding ``policy.zip``) or shipped name.
+def load_policy(name_or_path: str | Path) -> Policy | ControllerPolicy:
+    """Load a policy by path (``.zip``, or a run folder holding ``policy.zip``) or shipped name;
+    an ``.onnx`` file written by ``lorm export`` loads as a :class:`ControllerPolicy`.
 
     Raises ``FileNotFoundError`` for a missing file and ``ValueError`` for a corrupt file or one
     made for another observation or action size.
     """
+    if Path(name_or_path).suffix == ".onnx":
+        from lorm.controller import Controller
+
+        return ControllerPolicy(Controller(name_or_path))
     from stable_baselines3 import PPO
 
     path = resolve_policy_path(name_or_path)
