@@ -253,6 +253,26 @@ def cmd_demo(args) -> None:
     run_demo(Path(args.out), steps=args.steps, video=not args.no_video, policy=args.policy)
 
 
+# --- export ------------------------------------------------------------------------------------
+def cmd_export(args) -> None:
+    """Export POLICY for a robot; each output option writes one form of it (--onnx: ONNX)."""
+    if not args.onnx:
+        raise CliError("lorm export needs an output: --onnx OUT.onnx")
+    from lorm.export_onnx import export_onnx
+    from lorm.policies import Policy, load_policy
+
+    policy = load_policy(args.policy)
+    if not isinstance(policy, Policy):
+        raise CliError(f"policy {args.policy} is already an ONNX export; export its .zip instead")
+    meta = export_onnx(policy, Path(args.onnx))
+    check = meta["export_check"]
+    print(
+        f"wrote {args.onnx} with {meta['weights']['file']} and {Path(args.onnx).stem}.json "
+        f"(policy {policy.name}); max |onnx - torch| = {check['max_abs_diff_onnxruntime']:.2g} "
+        f"(numpy {check['max_abs_diff_numpy']:.2g}) over {check['observations']} observations"
+    )
+
+
 # --- experiment --------------------------------------------------------------------------------
 def cmd_experiment(args) -> None:
     from lorm.experiments import EXPERIMENTS, run_experiment
@@ -362,6 +382,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plots", help="folder for PNG plots")
     p.add_argument("--video", help="MP4 file")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("export", help="export a policy for a robot (ONNX graph and metadata)")
+    p.add_argument("policy", help="policy file, run folder or shipped name (see `lorm policies`)")
+    p.add_argument(
+        "--onnx", metavar="OUT.onnx",
+        help="write an ONNX graph (raw observation -> action), OUT.npz and OUT.json beside it",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("policies", help="list shipped policies")
     p.set_defaults(func=cmd_policies)
