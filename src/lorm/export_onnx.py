@@ -166,6 +166,7 @@ def onnx_bytes(policy: Policy) -> bytes:
     buf = io.BytesIO()
     with warnings.catch_warnings(), torch.no_grad():
         warnings.filterwarnings("ignore", message=".*legacy TorchScript-based ONNX export.*")
+        warnings.filterwarnings("ignore", message="The feature will be removed", module="torch")
         # The TorchScript exporter: the dynamo one needs onnxscript, and this graph is plain.
         torch.onnx.export(
             module, (torch.zeros(1, obs_dim),), buf, dynamo=False, opset_version=OPSET,
