@@ -1,0 +1,245 @@
+"""ONNX export and the robot controller: the graph is the torch policy, the controller's joint
+targets are the env's, `lorm eval` of an export is `lorm eval` of its zip (see the horizon note in
+test_eval_of_the_export_matches_the_zip), and the controller needs neither torch nor MuJoCo."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ort = pytest.importorskip(
+    "onnxruntime", reason="onnxruntime is not installed (pip install 'lorm[export]')"
+)
+
+from lorm.cli import main  # noqa: E402
+from lorm.controller import Controller  # noqa: E402
+from lorm.envs.config import config_from_dict  # noqa: E402
+from lorm.envs.core import LormBatch  # noqa: E402
+from lorm.policies import ControllerPolicy, load_policy  # noqa: E402
+from lorm.robot.constants import CONTROLLED_JOINTS, JOINT_NAMES  # noqa: E402
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """fast-plain exported with the CLI (default check: 10,000 rollout observations)."""
+    out = tmp_path_factory.mktemp("onnx") / "fast-plain.onnx"
+    assert main(["export", "fast-plain", "--onnx", str(out)]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def fast_plain():
+    return load_policy("fast-plain")
+
+
+def test_export_writes_the_graph_its_weights_and_the_robot_metadata(exported, fast_plain):
+    meta = json.loads(exported.with_suffix(".json").read_text())
+    for key, path in (("onnx", exported), ("weights", exported.with_suffix(".npz"))):
+        assert meta[key]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    check = meta["export_check"]
+    assert check["observations"] >= 10_000
+    assert 0 < check["max_abs_diff_onnxruntime"] <= 1e-5
+    assert check["max_abs_diff_numpy"] <= 1e-5
+    assert meta["source_policy"]["name"] == "fast-plain"
+    assert meta["joint_names"] == list(JOINT_NAMES)
+    assert meta["controlled_joints"] == list(CONTROLLED_JOINTS)
+    assert meta["observation"]["size"] == 71 and meta["control_dt_s"] == 0.032
+    assert meta["action_scale_rad"] == fast_plain.env_config.action_scale
+    assert (meta["symmetry"], meta["mirror"]) == ("reference+state-action", "exact")
+    sim = LormBatch(fast_plain.env_config)
+    np.testing.assert_array_equal(meta["reference"]["actions"], sim.reference.actions)
+    np.testing.assert_array_equal(meta["reference"]["observation"], sim._ref_obs)
+    assert config_from_dict(meta["env_config"]) == fast_plain.env_config
+    # one graph, dynamic batch, normalisation inside: raw observations in, the policy's actions out
+    session = ort.InferenceSession(str(exported), providers=["CPUExecutionProvider"])
+    obs = sim.reset()
+    for n in (1, 5):
+        batch = np.repeat(obs, n, axis=0)
+        got = session.run(["action"], {"obs": batch})[0]
+        np.testing.assert_allclose(got, fast_plain(batch), atol=1e-5, rtol=0)
+    far = np.full((2, 71), 1e3, dtype=np.float32)  # normalisation clip and action clip
+    got = session.run(["action"], {"obs": far})[0]
+    assert np.all(np.abs(got) <= 1.0)
+    np.testing.assert_allclose(got, fast_plain(far), atol=1e-5, rtol=0)
+
+
+def test_export_refuses_a_graph_that_differs_from_the_policy(tmp_path, fast_plain, monkeypatch):
+    import lorm.export_onnx as export
+
+    monkeypatch.setattr(export, "TOLERANCE", 0.0)
+    obs = np.random.default_rng(0).normal(size=(64, 71)).astype(np.float32)
+    with pytest.raises(ValueError, match="differs from the torch policy"):
+        export.export_onnx(fast_plain, tmp_path / "p.onnx", check_obs=obs)
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(ValueError, match=r"must end in \.onnx"):
+        export.export_onnx(fast_plain, tmp_path / "p.zip", check_obs=obs)
+
+
+@pytest.mark.parametrize("backend", ["onnxruntime", "numpy"])
+def test_controller_gives_the_env_joint_targets_step_for_step(exported, fast_plain, backend):
+    ctrl = Controller(exported, backend=backend)
+    assert ctrl.backend == backend
+    cfg = dataclasses.replace(fast_plain.env_config, action_noise_std=0.0, seed=3)
+    sim = LormBatch(cfg)
+    obs = sim.reset()
+    ctrl.reset(int(sim.phase[0]))
+    phases = set()
+    for _ in range(120):
+        action = fast_plain(obs)
+        expected = sim.joint_targets(action, noise=False)[0]
+        phases.add(ctrl.phase)
+        # Eq. 18 is the env's to the last bit; the network is the policy's to float32 rounding
+        np.testing.assert_array_equal(ctrl.targets(obs[0], action=action[0]), expected)
+        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)
+        obs, _, terminated, _, _ = sim.step(action)
+        assert ctrl.phase == sim.phase[0]
+        assert not terminated[0]
+    assert phases == set(range(18))
+
+
+def test_controller_checks_the_phase_and_its_files(exported, tmp_path):
+    ctrl = Controller(exported, backend="numpy")
+    cfg = load_policy(exported).env_config
+    obs = LormBatch(dataclasses.replace(cfg, init="fsi")).reset()[0]
+    ctrl.reset(4)
+    with pytest.raises(ValueError, match="phase entry"):
+        ctrl.step(obs)
+    ctrl.reset(0)
+    assert ctrl.step(obs).shape == (20,) and ctrl.phase == 1
+    with pytest.raises(ValueError, match="backend"):
+        Controller(exported, backend="tpu")
+    with pytest.raises(ValueError, match="phase must be"):
+        ctrl.reset(18)
+    copy = tmp_path / "copy.onnx"
+    copy.write_bytes(exported.read_bytes() + b"\0")
+    copy.with_suffix(".json").write_text(exported.with_suffix(".json").read_text())
+    with pytest.raises(ValueError, match="sha256"):
+        Controller(copy)
+    with pytest.raises(FileNotFoundError, match="not found"):
+        Controller(tmp_path / "missing.onnx")
+
+
+def test_controller_needs_neither_torch_nor_mujoco(exported):
+    code = (
+        "import sys, numpy as np; from lorm.controller import Controller; "
+        f"c = Controller({str(exported)!r}, backend='numpy'); "
+        "obs = np.zeros(71, np.float32); c.step(obs); "
+        "bad = [m for m in ('torch', 'mujoco', 'stable_baselines3') if m in sys.modules]; "
+        "assert not bad, bad"
+    )
+    env = {"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=60)
+
+
+def test_eval_of_the_export_matches_the_zip(exported, capsys):
+    """`lorm eval X.onnx` loads the export as a ControllerPolicy and gives the zip's metrics.
+
+    Over 10 steps, not the default 1440: the contacts make the simulation discontinuous at the
+    float32 rounding of the policy. One ulp on one action of the first step moves the robot's
+    state by 5e-2 at step 12, and the torch policy differs from itself by up to 5e-7 between a
+    batch of 1 and a batch of 8, which alone moves a 1440-step walk by 0.29 m (docs/RESULTS.md).
+    """
+    assert isinstance(load_policy(exported), ControllerPolicy)
+    runs = {}
+    for policy in ("fast-plain", str(exported)):
+        assert main(["eval", policy, "--json", "--steps", "10", "--seed", "0"]) == 0
+        runs[policy] = json.loads(capsys.readouterr().out)
+    zip_m, onnx_m = runs.values()
+    assert abs(zip_m.pop("forward_distance_m") - onnx_m.pop("forward_distance_m")) < 1e-4
+    assert zip_m.keys() == onnx_m.keys()
+    for key, value in zip_m.items():
+        if isinstance(value, float):
+            assert onnx_m[key] == pytest.approx(value, rel=1e-3, abs=1e-4), key
+        else:
+            assert onnx_m[key] == value, key
+
+
+def test_export_cli_needs_an_onnx_output(capsys, exported):
+    assert main(["export", "fast-plain"]) == 2
+    assert "--onnx OUT.onnx" in capsys.readouterr().err
+    assert main(["export", str(exported), "--onnx", "x.onnx"]) == 2
+    assert "already an ONNX export" in capsys.readouterr().err
+
+
+def test_command_task_controller_follows_the_commanded_reference(tmp_path):
+    """A 74-D policy (untrained, task command, a schedule that changes the command): the
+    controller finds the grid's reference of each command, mirrored at phases 9-17."""
+    import gymnasium as gym
+    import torch
+    from gymnasium import spaces
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from lorm.envs.config import CommandConfig, LormConfig, config_to_dict
+    from lorm.export_onnx import collect_check_observations, export_onnx
+
+    class DummyEnv(gym.Env):  # only the spaces matter
+        observation_space = spaces.Box(-np.inf, np.inf, (74,), np.float32)
+        action_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
+
+        def reset(self, seed=None, options=None):
+            return np.zeros(74, np.float32), {}
+
+        def step(self, action):
+            return np.zeros(74, np.float32), 0.0, True, False, {}
+
+    model = PPO(
+        "MlpPolicy", make_vec_env(DummyEnv, n_envs=1), device="cpu", seed=0,
+        policy_kwargs={"net_arch": [32, 32], "activation_fn": torch.nn.Tanh},
+    )  # fmt: skip
+    with torch.no_grad():  # a policy that acts: larger output weights than PPO's 0.01 init
+        model.policy.action_net.weight.mul_(30.0)
+    model.save(tmp_path / "cmd.zip")
+    schedule = ((0.0, 0.05, 0.0, 0.0), (0.3, 0.08, 0.01, 0.3), (0.6, 0.0, -0.02, -0.4))
+    cfg = LormConfig(task="command", command=CommandConfig(schedule=schedule), seed=0)
+    rng = np.random.default_rng(0)
+    meta = {
+        "format_version": 1, "obs_dim": 74, "act_dim": 12, "env_config": config_to_dict(cfg),
+        "obs_norm": {"mean": rng.normal(0, 0.1, 74).tolist(),
+                     "var": rng.uniform(0.5, 2, 74).tolist(), "clip": 10.0},
+        "train": {},
+    }  # fmt: skip
+    (tmp_path / "cmd.json").write_text(json.dumps(meta))
+    policy = load_policy(tmp_path / "cmd.zip")
+    obs = collect_check_observations(policy, seeds=2, steps=20, perturbations=(1.0,))
+    out = export_onnx(policy, tmp_path / "cmd.onnx", check_obs=obs)
+    assert out["reference"]["kind"] == "commanded-grid"
+    assert out["observation"]["structure"]["command"] == [71, 74]
+    assert out["export_check"]["max_abs_diff_onnxruntime"] <= 1e-5
+
+    ctrl = Controller(tmp_path / "cmd.onnx", backend="numpy")
+    sim = LormBatch(dataclasses.replace(cfg, init="fsi", action_noise_std=0.0))
+    obs = sim.reset()
+    commands, steps, largest = set(), 0, 0.0
+    while steps < 30:
+        steps += 1
+        action = policy(obs)
+        largest = max(largest, float(np.abs(action).max()))
+        expected = sim.joint_targets(action, noise=False)[0]
+        commands.add(tuple(sim.command[0]))
+        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)
+        obs, _, terminated, _, _ = sim.step(action)
+        if terminated[0]:
+            break
+    assert len(commands) == 3 and steps >= 20 and largest > 0.1  # phases 9-17 included
+
+
+def test_controller_step_bench_prints_its_json_last(exported, capsys):
+    sys.path.insert(0, str(BENCH))
+    import controller_step
+
+    controller_step.main(["--onnx", str(exported), "--steps", "200", "--warmup", "10",
+                          "--episode", "40"])  # fmt: skip
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for backend in ("onnxruntime", "numpy"):
+        assert 0 < summary[f"{backend}_ms_median"] < summary["budget_ms"]
