@@ -342,23 +342,57 @@ def cmd_policies(args) -> None:
         print(f"{name:16s} task={row['task']:8s} steps={row['steps']}  {row['description']}")
 
 
-def cmd_export(args) -> None:
-    from lorm.export import export_run
-
-    out = export_run(
-        Path(args.run), Path(args.out), steps=args.steps, best=args.best,
-        seeds=tuple(args.select_seeds), candidates=args.candidates,
-        log=lambda line: print(line, file=sys.stderr),
-    )  # fmt: skip
-    meta = json.loads(out.with_suffix(".json").read_text())
-    print(f"wrote {out} and {out.with_suffix('.json').name}: checkpoint "
-          f"{meta['selection']['chosen_steps']} ({meta['selection']['rule']})")  # fmt: skip
-
-
 def cmd_demo(args) -> None:
     from lorm.demo import run_demo
 
     run_demo(Path(args.out), steps=args.steps, video=not args.no_video, policy=args.policy)
+
+
+# --- export ------------------------------------------------------------------------------------
+def cmd_export(args) -> None:
+    """Export SOURCE: a run's checkpoint as a policy file (--out), and/or a policy as an ONNX
+    graph for a robot (--onnx)."""
+    from lorm.export import export_run, read_run_config
+
+    source = Path(args.source)
+    is_run = source.is_dir() and (source / "config.json").is_file()
+    if not is_run and (args.out or args.steps is not None or args.best):
+        raise CliError(
+            f"--out, --steps and --best pick a checkpoint of a training run; {args.source!r} is "
+            "not a run folder (it has no config.json)"
+        )
+    if is_run:
+        read_run_config(source)  # a clear error for a damaged run before anything is written
+        if not args.out:
+            raise CliError("exporting a run needs --out NAME.zip (and optionally --onnx OUT.onnx)")
+        out = export_run(
+            source, Path(args.out), steps=args.steps, best=args.best,
+            seeds=tuple(args.select_seeds), candidates=args.candidates,
+            log=lambda line: print(line, file=sys.stderr),
+        )  # fmt: skip
+        meta = json.loads(out.with_suffix(".json").read_text())
+        print(f"wrote {out} and {out.with_suffix('.json').name}: checkpoint "
+              f"{meta['selection']['chosen_steps']} ({meta['selection']['rule']})")  # fmt: skip
+        source = out
+    elif not args.onnx:
+        raise CliError("lorm export POLICY needs an output: --onnx OUT.onnx")
+    if args.onnx:
+        from lorm.export_onnx import export_onnx
+        from lorm.policies import Policy, load_policy
+
+        policy = load_policy(source)
+        if not isinstance(policy, Policy):
+            raise CliError(
+                f"policy {args.source} is already an ONNX export; export its .zip instead"
+            )
+        meta = export_onnx(policy, Path(args.onnx))
+        check = meta["export_check"]
+        print(
+            f"wrote {args.onnx} with {meta['weights']['file']} and {Path(args.onnx).stem}.json "
+            f"(policy {policy.name}); max |onnx - torch| = "
+            f"{check['max_abs_diff_onnxruntime']:.2g} (numpy {check['max_abs_diff_numpy']:.2g}) "
+            f"over {check['observations']} observations"
+        )
 
 
 # --- experiment --------------------------------------------------------------------------------
@@ -497,10 +531,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "export",
-        help="turn a checkpoint of a training run into a policy file (metadata written by code)",
+        help="a run's checkpoint as a policy file (metadata written by code); a policy as ONNX",
     )
-    p.add_argument("run", help="training run folder (lorm train --out RUN)")
-    p.add_argument("--out", required=True, help="policy file to write, NAME.zip (+ NAME.json)")
+    p.add_argument(
+        "source",
+        help="training run folder (lorm train --out RUN), or with --onnx only a policy file or "
+        "shipped name",
+    )  # fmt: skip
+    p.add_argument("--out", help="policy file to write from a run, NAME.zip (+ NAME.json)")
+    p.add_argument(
+        "--onnx", metavar="OUT.onnx",
+        help="also write an ONNX graph (raw observation -> action), OUT.npz and OUT.json",
+    )  # fmt: skip
     p.add_argument("--steps", type=int, help="the checkpoint at these env steps")
     p.add_argument(
         "--best", choices=SELECTION_RULES,
