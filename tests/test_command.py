@@ -27,7 +27,9 @@ from lorm.terrain import TerrainConfig
 
 YAW = STATE_LAYOUT["euler"].start + 2
 MIXED = (
-    TerrainConfig("plain"), TerrainConfig("slope-up", angle=0.1), TerrainConfig("uneven", seed=1)
+    TerrainConfig("plain"),
+    TerrainConfig("slope-up", angle=0.1),
+    TerrainConfig("uneven", seed=1),
 )
 RANDOM = RandomizationConfig(
     mass_scale=(0.85, 1.15), friction=(0.4, 1.6), kp_scale=(0.75, 1.25),

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from lorm.cli import main
-from lorm.envs.config import CommandConfig, LormConfig
+from lorm.envs.config import LormConfig
 from lorm.export import export_run, list_checkpoints, load_checkpoint_policy
 from lorm.policies import load_policy
 from lorm.training import get_preset, train

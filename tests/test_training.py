@@ -13,7 +13,7 @@ from lorm.envs.config import LormConfig
 from lorm.evaluation.runner import run_episode
 from lorm.policies import load_policy
 from lorm.training import get_preset, train
-from lorm.training.train import latest_checkpoint
+from lorm.training.train import latest_checkpoint, read_progress
 
 ENV = LormConfig(action_noise_std=0.01, max_episode_steps=200)
 SMALL = dict(num_envs=16, n_steps=64, batch_size=512, checkpoint_every=4096, seed=3)
@@ -75,7 +75,9 @@ def test_resume_continues_from_checkpoint(tmp_path):
     train(ENV, dataclasses.replace(cfg, total_steps=8192), tmp_path, resume=True, quiet=True)
     steps, _ = latest_checkpoint(tmp_path)
     assert steps == 8192
-    with pytest.raises(ValueError, match="env config differs"):
+    with pytest.raises(
+        ValueError, match="env setting task is 'track', but the run was saved with 'fast'"
+    ):
         train(dataclasses.replace(ENV, task="track"), cfg, tmp_path, resume=True, quiet=True)
 
 
@@ -140,7 +142,8 @@ def test_kill_9_then_resume(tmp_path):
     argv = [sys.executable, "-m", "lorm.cli", "train", "--out", str(run), "--num-envs", "8",
             "--checkpoint-every", "1024", "--max-episode-steps", "100", "--quiet", "--seed", "1"]  # fmt: skip
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
-    proc = subprocess.Popen([*argv, "--total-steps", "10000000"], env=env)
+    total = 12288
+    proc = subprocess.Popen([*argv, "--total-steps", str(total)], env=env)
     try:
         deadline = time.time() + 120
         while not (run / "latest.json").exists():
@@ -154,11 +157,98 @@ def test_kill_9_then_resume(tmp_path):
         proc.wait()
     killed_at, ckpt = latest_checkpoint(run)
     assert (ckpt / "model.zip").exists() and (ckpt / "obs_norm.npz").exists()
-    target = killed_at + 2048
-    done = subprocess.run(
-        [*argv, "--total-steps", str(target), "--resume"], env=env, capture_output=True, text=True
-    )
+    assert killed_at < total, "the run finished before it was killed; make it longer"
+    resume = [sys.executable, "-m", "lorm.cli", "train", "--out", str(run), "--resume", "--quiet"]
+    done = subprocess.run(resume, env=env, capture_output=True, text=True)  # --resume alone
     assert done.returncode == 0, done.stderr
     steps, _ = latest_checkpoint(run)
-    assert steps >= target
+    assert steps >= total
     assert load_policy(run / "policy.zip").meta["train"]["steps"] == steps
+
+
+# --- runs you can trust (issue 13) ----------------------------------------------------------------
+
+CLI_RUN = ["--num-envs", "8", "--checkpoint-every", "1024", "--max-episode-steps", "100", "--quiet"]
+
+
+def _cli_train(run, *extra):
+    from lorm.cli import main
+
+    return main(["train", "--out", str(run), *CLI_RUN, *extra])
+
+
+def test_resume_alone_restores_the_saved_settings(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert _cli_train(run, "--seed", "5", "--total-steps", "1024", "--task", "track") == 0
+    from lorm.cli import main
+
+    assert main(["train", "--out", str(run), "--resume", "--total-steps", "2048", "--quiet"]) == 0
+    saved = json.loads((run / "config.json").read_text())
+    assert saved["train"]["seed"] == 5 and saved["train"]["num_envs"] == 8
+    assert saved["train"]["total_steps"] == 2048 and saved["env"]["task"] == "track"
+    assert saved["resumed"][-1]["total_steps"] == 2048
+    assert load_policy(run / "policy.zip").meta["train"]["steps"] >= 2048
+    capsys.readouterr()
+    for extra, field in ((["--seed", "6"], "seed"), (["--num-envs", "16"], "num_envs"),
+                         (["--task", "fast"], "task"), (["--total-steps", "1024"], "shorter")):  # fmt: skip
+        rc = main(["train", "--out", str(run), "--resume", "--quiet", *extra])
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert rc == 2 and field in err, err
+
+
+def test_a_second_writer_and_leftovers_are_refused(tmp_path):
+    from lorm.training.train import RunLock
+
+    run = tmp_path / "run"
+    cfg = get_preset("fast", total_steps=1024, num_envs=8, n_steps=128, batch_size=512)
+    with RunLock(run), pytest.raises(FileExistsError, match="being written by another"):
+        train(ENV, cfg, run, quiet=True)
+    (run / "progress.csv").write_text(
+        "steps,wall_s,ep_rew_mean,ep_len_mean,forward_speed_mps,samples_per_s\n999999,1,1,1,1,1\n"
+    )
+    with pytest.raises(FileExistsError, match="earlier run"):
+        train(ENV, cfg, run, quiet=True)
+    train(ENV, cfg, run, quiet=True, clean=True)
+    assert [r["steps"] for r in read_progress(run)] == [1024]  # one update; the stale row is gone
+    with pytest.raises(ValueError, match="--out must name"):
+        train(ENV, cfg, "", quiet=True)
+
+
+def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
+    run = tmp_path / "run"
+    cfg = get_preset("fast", total_steps=3072, num_envs=8, n_steps=128, batch_size=512,
+                     checkpoint_every=1024)  # fmt: skip
+    train(ENV, cfg, run, quiet=True)
+    steps, ckpt = latest_checkpoint(run)
+    (ckpt / "model.zip").write_bytes((ckpt / "model.zip").read_bytes()[:100])  # truncated
+    warnings = []
+    back, path = latest_checkpoint(run, warn=warnings.append)
+    assert back < steps and "damaged" in warnings[0]
+    longer = dataclasses.replace(cfg, total_steps=4096)
+    train(ENV, longer, run, resume=True, quiet=True, warn=warnings.append)
+    assert latest_checkpoint(run)[0] >= 4096
+
+
+def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    argv = [sys.executable, "-m", "lorm.cli", "train", "--out", str(run), *CLI_RUN,
+            "--checkpoint-every", "100000"]  # fmt: skip
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([*argv, "--total-steps", "10000000"], env=env,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.time() + 180
+    while not (run / "progress.csv").exists() or len(read_progress(run)) < 2:
+        assert proc.poll() is None and time.time() < deadline, "training made no progress"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "checkpoint saved" in err and "--resume" in err
+    steps, _ = latest_checkpoint(run)
+    assert steps >= 2048  # not the first checkpoint (20,000) nor the interval's: the signal's

@@ -172,27 +172,50 @@ def cmd_train(args) -> None:
     from lorm.envs.config import config_from_dict
     from lorm.training import get_preset, train
 
+    if not args.out:
+        raise CliError("--out must name a run folder; got an empty name")
     file_cfg = _read_config_file(args.config) if args.config else {}
-    # Training defaults to the paper's action noise (sigma = 0.01); the file and the flags override.
-    env_base = config_from_dict({"action_noise_std": 0.01, **(file_cfg.get("env") or {})})
+    saved = _saved_run(Path(args.out)) if args.resume else None
+    if saved is not None:  # --resume: the run's own settings; flags may only agree with them
+        env_base = config_from_dict(saved["env"])
+        if file_cfg.get("env"):
+            env_base = config_from_dict({**saved["env"], **file_cfg["env"]})
+        train_over = {k: v for k, v in saved["train"].items() if k != "preset"}
+        train_over.update(file_cfg.get("train") or {})
+        preset_default = saved["train"].get("preset", "fast")
+    else:
+        # Training defaults to the paper's action noise (sigma = 0.01); the file and flags override.
+        env_base = config_from_dict({"action_noise_std": 0.01, **(file_cfg.get("env") or {})})
+        train_over = dict(file_cfg.get("train", {}))
+        preset_default = "fast"
     env_cfg = _env_config_from_args(args, env_base)
-    train_over = dict(file_cfg.get("train", {}))
     for arg, name in (("total_steps", "total_steps"), ("seed", "seed"), ("num_envs", "num_envs"),
                       ("nthread", "nthread"), ("checkpoint_every", "checkpoint_every")):  # fmt: skip
         if getattr(args, arg) is not None:
             train_over[name] = getattr(args, arg)
     if "net_arch" in train_over:
         train_over["net_arch"] = tuple(train_over["net_arch"])
-    preset = args.preset or train_over.pop("preset", "fast")
+    preset = args.preset or train_over.pop("preset", preset_default)
     train_over.pop("preset", None)
     try:
         cfg = get_preset(preset, **train_over)
     except TypeError as exc:
         raise CliError(f"bad training option in {args.config}: {exc}") from exc
     out = train(
-        env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv
-    )
+        env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv,
+        clean=args.overwrite,
+    )  # fmt: skip
     print(f"policy written to {out}")
+
+
+def _saved_run(run: Path) -> dict | None:
+    path = run / "config.json"
+    if not path.is_file():
+        return None  # train() reports the missing checkpoint
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise CliError(f"--resume: the run's {path} is corrupt: {exc}") from exc
 
 
 # --- eval --------------------------------------------------------------------------------------
@@ -489,9 +512,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int)
     p.add_argument("--num-envs", type=int)
     p.add_argument("--nthread", type=int)
-    p.add_argument("--checkpoint-every", type=int)
+    from lorm.training.train import FIRST_CHECKPOINT
+
+    p.add_argument(
+        "--checkpoint-every", type=int,
+        help=f"env steps between checkpoints (default 200000; the first comes at "
+        f"min({FIRST_CHECKPOINT}, this)); Ctrl-C or SIGTERM also writes one",
+    )  # fmt: skip
     p.add_argument("--out", required=True, help="run folder")
-    p.add_argument("--resume", action="store_true")
+    p.add_argument(
+        "--resume", action="store_true",
+        help="continue the run in --out with its saved settings (only a longer --total-steps "
+        "may be given)",
+    )  # fmt: skip
+    p.add_argument(
+        "--overwrite", action="store_true", help="delete an earlier run's files in --out first"
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_train)
 
@@ -554,7 +590,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="evaluation seeds that select the checkpoint (report on others; default "
         f"{' '.join(map(str, DEFAULT_SELECTION_SEEDS))})",
     )  # fmt: skip
-    p.add_argument("--candidates", type=int, default=4, help="last checkpoints compared (default 4)")
+    p.add_argument(
+        "--candidates", type=int, default=4, help="last checkpoints compared (default 4)"
+    )
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser(
@@ -585,6 +623,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from lorm.training.train import TrainingInterrupted
+
     args = build_parser().parse_args(argv)
     try:
         args.func(args)
@@ -593,6 +633,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print("lorm: interrupted", file=sys.stderr)
+        return 130
+    except TrainingInterrupted as exc:
+        print(f"lorm: interrupted: {exc}", file=sys.stderr)
         return 130
     return 0
 

@@ -78,7 +78,9 @@ def _range(obj, name: str, lo: float, hi: float) -> None:
     if not all(isinstance(v, int | float) and np.isfinite(v) for v in (a, b)):
         raise ValueError(f"{name} must be two finite numbers; got {(a, b)!r}")
     if not lo <= a <= b <= hi:
-        raise ValueError(f"{name} must be (low, high) with {lo} <= low <= high <= {hi}; got {(a, b)!r}")
+        raise ValueError(
+            f"{name} must be (low, high) with {lo} <= low <= high <= {hi}; got {(a, b)!r}"
+        )
 
 
 @dataclass(frozen=True)
@@ -205,9 +207,7 @@ class RandomizationConfig:
             raise ValueError(
                 f"randomization.latency_max must be in [0, 1] control steps; got {self.latency_max!r}"
             )
-        terrains = tuple(
-            TerrainConfig(**t) if isinstance(t, dict) else t for t in self.terrains
-        )
+        terrains = tuple(TerrainConfig(**t) if isinstance(t, dict) else t for t in self.terrains)
         if not all(isinstance(t, TerrainConfig) for t in terrains):
             raise ValueError("randomization.terrains must be terrain tables (name, angle, ...)")
         if sum(t.name == "uneven" for t in terrains) > 1:

@@ -41,6 +41,7 @@ def observation_size(config: LormConfig) -> int:
 def wrap(angle):
     return (angle + np.pi) % (2 * np.pi) - np.pi
 
+
 # name -> slice of the 71-D observation (documented in LormEnv, tested against the real obs).
 OBSERVATION_STRUCTURE: dict[str, slice] = {
     "env_state": slice(0, STATE_DIM),

@@ -103,23 +103,38 @@ WALK_CONDITIONS: tuple[WalkCondition, ...] = (
     WalkCondition("vx=0.1 vy=+0.05", (0.1, 0.05, 0.0), _vy_within(0.02), "v_y ±0.02 m/s"),
     WalkCondition("vx=0.1 vy=-0.05", (0.1, -0.05, 0.0), _vy_within(0.02), "v_y ±0.02 m/s"),
     WalkCondition(
-        "slope-up 0.1 vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.94), ">= 94 %, no fall",
+        "slope-up 0.1 vx=0.3",
+        (0.3, 0.0, 0.0),
+        _accuracy(0.94),
+        ">= 94 %, no fall",
         terrain=TerrainConfig("slope-up", angle=SLOPE),
     ),  # fmt: skip
     WalkCondition(
-        "slope-down 0.1 vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.89), ">= 89 %, no fall",
+        "slope-down 0.1 vx=0.3",
+        (0.3, 0.0, 0.0),
+        _accuracy(0.89),
+        ">= 89 %, no fall",
         terrain=TerrainConfig("slope-down", angle=SLOPE),
     ),  # fmt: skip
     WalkCondition(
-        "slope series vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.95), ">= 95 %, no fall",
+        "slope series vx=0.3",
+        (0.3, 0.0, 0.0),
+        _accuracy(0.95),
+        ">= 95 %, no fall",
         terrain=TerrainConfig("slopes", angle=SLOPE),
     ),  # fmt: skip
     WalkCondition(
-        "uneven 2 cm vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.95), ">= 95 %, no fall",
+        "uneven 2 cm vx=0.3",
+        (0.3, 0.0, 0.0),
+        _accuracy(0.95),
+        ">= 95 %, no fall",
         terrain=TerrainConfig("uneven", amplitude=0.02, seed=0),
     ),  # fmt: skip
     WalkCondition(
-        "uneven 2 cm vx=0.6", (0.6, 0.0, 0.0), _speed_at_least(0.453), ">= 0.453 m/s, no fall",
+        "uneven 2 cm vx=0.6",
+        (0.6, 0.0, 0.0),
+        _speed_at_least(0.453),
+        ">= 0.453 m/s, no fall",
         terrain=TerrainConfig("uneven", amplitude=0.02, seed=0),
     ),  # fmt: skip
     WalkCondition(
@@ -127,7 +142,10 @@ WALK_CONDITIONS: tuple[WalkCondition, ...] = (
     ),
     *(
         WalkCondition(
-            f"{label} vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.90), ">= 90 %, no fall",
+            f"{label} vx=0.3",
+            (0.3, 0.0, 0.0),
+            _accuracy(0.90),
+            ">= 90 %, no fall",
             randomization=_robot(**{term: value}),
         )  # fmt: skip
         for label, term, value in (

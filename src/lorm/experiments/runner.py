@@ -303,6 +303,7 @@ def run_experiment(
                 train(
                     env_cfg, cfg, run_dir, resume=resume, quiet=quiet,
                     command=["lorm", "experiment", "run", exp.name],
+                    clean=not resume,  # a run killed before its first checkpoint starts over
                 )  # fmt: skip
         log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: evaluating")
         result = evaluate_run(run_dir, exp, eval_seeds, eval_steps)

@@ -110,7 +110,9 @@ class CommandedReference:
         (N, 18, 20), ``qpos`` (N, 18, nq), ``qvel`` (N, 18, nv). The reference yaw is 0 at every
         phase: the commanded task measures yaw from the commanded heading, whose ideal is 0."""
         engine = engine_command(np.atleast_2d(command))
-        out = {k: self._interp(getattr(self, k), engine) for k in ("states", "actions", "qpos", "qvel")}
+        out = {
+            k: self._interp(getattr(self, k), engine) for k in ("states", "actions", "qpos", "qvel")
+        }
         if symmetrized:
             h = HALF_PHASES
             mirrored = engine * np.array([1.0, -1.0, -1.0])
@@ -156,7 +158,9 @@ def load_reference_grid(
             axes = (z["x_move_m"], z["y_move_m"], z["a_move_rad"])
             grid = CommandedReference(z["states"], z["actions"], z["qpos"], z["qvel"], axes, meta)
     except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
-        raise ValueError(f"commanded reference grid {path} is corrupt or incomplete: {exc}") from exc
+        raise ValueError(
+            f"commanded reference grid {path} is corrupt or incomplete: {exc}"
+        ) from exc
     if meta.get("format_version") != FORMAT_VERSION:
         raise ValueError(
             f"commanded reference grid {path} has format version {meta.get('format_version')}, "
@@ -195,9 +199,7 @@ def record_reference_grid(servo: str = "webots", progress=None) -> CommandedRefe
             arr[key] = getattr(ref, name)
         return arr
 
-    meta = {
-        k: v for k, v in first.metadata.items() if k not in ("engine_params", "symmetrized")
-    }
+    meta = {k: v for k, v in first.metadata.items() if k not in ("engine_params", "symmetrized")}
     meta["engine_params"] = dataclasses.asdict(GaitParams())
     meta["engine_velocity"] = velocity  # "x,y,a" -> [v_x m/s, v_y m/s, ω_z rad/s] over the cycle
     meta["control_dt"] = CONTROL_DT

@@ -296,7 +296,9 @@ def build_mixed_model(
     for t in built:
         if t.hfield_data is not None:
             model.hfield_data[:] = t.hfield_data.ravel()
-    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)]
+    names = [
+        mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(model.ngeom)
+    ]
     groups = [
         np.array([g for g, n in enumerate(names) if n.startswith(f"t{k}_")], dtype=np.int64)
         for k in range(len(built))

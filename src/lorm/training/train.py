@@ -123,17 +123,131 @@ def _load_obs_norm(venv, path: Path) -> None:
             )
 
 
-def latest_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
+FIRST_CHECKPOINT = 20_000  # [env steps] the first checkpoint comes at min(this, checkpoint_every)
+RUN_FILES = ("config.json", "progress.csv", "latest.json", "policy.zip", "policy.json")
+RUN_DIRS = ("checkpoints", "tb")
+
+
+class TrainingInterrupted(Exception):
+    """SIGINT or SIGTERM stopped training after a checkpoint was written."""
+
+
+def checkpoint_ok(path: Path) -> bool:
+    """Whether a checkpoint folder is complete and readable (model archive and normalisation)."""
+    import zipfile
+
+    try:
+        if not zipfile.is_zipfile(path / "model.zip"):
+            return False
+        with zipfile.ZipFile(path / "model.zip") as z:
+            if z.testzip() is not None:
+                return False
+        with np.load(path / "obs_norm.npz") as z:
+            z["mean"], z["var"]
+        return True
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return False
+
+
+def latest_checkpoint(run_dir: Path, warn=None) -> tuple[int, Path] | None:
+    """The newest complete checkpoint: the one latest.json points at, or, when that one is
+    damaged (a truncated archive, say), the newest complete one before it, reported to ``warn``.
+    None when the run has no checkpoint; ValueError when every checkpoint is damaged."""
     pointer = run_dir / "latest.json"
-    if not pointer.exists():
+    root = run_dir / "checkpoints"
+    if not pointer.exists() and not root.is_dir():
         return None
-    info = json.loads(pointer.read_text())
-    path = run_dir / "checkpoints" / info["path"]
-    if not (path / "model.zip").exists():
-        raise ValueError(
-            f"{pointer} points at {path}, which has no model.zip; the run folder is damaged"
+    try:
+        info = json.loads(pointer.read_text())
+        steps, path = int(info["steps"]), root / info["path"]
+    except (OSError, ValueError, KeyError):
+        steps, path = None, None
+    if path is not None and checkpoint_ok(path):
+        return steps, path
+    found = sorted(
+        (int(p.name), p) for p in root.glob("[0-9]*") if p.name.isdigit() and checkpoint_ok(p)
+    ) if root.is_dir() else []  # fmt: skip
+    if steps is not None:
+        found = [f for f in found if f[0] < steps]
+    if not found:
+        if path is None and not pointer.exists():
+            return None
+        raise ValueError(f"{run_dir}: every checkpoint is damaged; the run cannot be resumed")
+    if warn is not None:
+        what = (
+            f"checkpoint {path.name} is damaged" if path is not None else "latest.json is damaged"
         )
-    return int(info["steps"]), path
+        warn(f"{run_dir}: {what}; continuing from the previous one, {found[-1][1].name}")
+    return found[-1]
+
+
+def run_leftovers(run_dir: Path) -> list[str]:
+    """Files of a run already in ``run_dir``."""
+    return [n for n in (*RUN_FILES, *RUN_DIRS) if (run_dir / n).exists()]
+
+
+def clean_run(run_dir: Path) -> None:
+    """Delete a run's files from ``run_dir`` (only those, nothing else in the folder)."""
+    for name in RUN_FILES:
+        (run_dir / name).unlink(missing_ok=True)
+    for name in RUN_DIRS:
+        shutil.rmtree(run_dir / name, ignore_errors=True)
+
+
+class RunLock:
+    """An exclusive lock on a run folder (``RUN/.lock``, flock): a second writer is refused."""
+
+    def __init__(self, run_dir: Path):
+        self.path = run_dir / ".lock"
+        self.fh = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.fh = open(self.path, "a+")
+        try:
+            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.fh.seek(0)
+            holder = self.fh.read().strip() or "another process"
+            self.fh.close()
+            raise FileExistsError(
+                f"{self.path.parent} is being written by another training ({holder}); "
+                "wait for it or choose another --out"
+            ) from None
+        self.fh.seek(0)
+        self.fh.truncate()
+        self.fh.write(f"pid {os.getpid()}")
+        self.fh.flush()
+        return self
+
+    def __exit__(self, *exc):
+        import fcntl
+
+        fcntl.flock(self.fh, fcntl.LOCK_UN)
+        self.fh.close()
+        return False
+
+
+def compare_saved(saved: dict, new: dict, what: str, allow=()) -> None:
+    """Refuse a resume whose settings differ from the saved run's, naming the first field."""
+
+    def walk(a, b, prefix):
+        if isinstance(a, dict) and isinstance(b, dict):
+            for key in sorted(set(a) | set(b)):
+                yield from walk(a.get(key), b.get(key), f"{prefix}{key}.")
+        elif a != b:
+            yield prefix[:-1], a, b
+
+    for field, old, value in walk(saved, new, ""):
+        if field in allow:
+            continue
+        raise ValueError(
+            f"--resume: {what} setting {field} is {value!r}, but the run was saved with {old!r}; "
+            "--resume continues the run with its own settings (drop the option, or train into "
+            "a new --out)"
+        )
 
 
 class ProgressCallback(BaseCallback):
@@ -143,7 +257,9 @@ class ProgressCallback(BaseCallback):
         super().__init__()
         self.start_wall_s = start_wall_s  # training wall-clock of the run before this process
         self.run_dir, self.venv, self.cfg = run_dir, venv, cfg
-        self.next_ckpt = start_steps + cfg.checkpoint_every
+        first = min(cfg.checkpoint_every, FIRST_CHECKPOINT)
+        self.next_ckpt = first if start_steps < first else start_steps + cfg.checkpoint_every
+        self.stop_signal: int | None = None  # set by the SIGINT/SIGTERM handler
         self.quiet, self.eval_hook = quiet, eval_hook
         self.term_sums: dict[str, float] = {}
         self.term_count = 0
@@ -187,9 +303,15 @@ class ProgressCallback(BaseCallback):
                 self.ep_speeds.append(info["x_position"] / (info["episode"]["l"] * CONTROL_DT))
         if self.bar is not None:
             self.bar.update(len(infos))
+        if self.stop_signal is not None:
+            _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
+            return False
         if self.num_timesteps >= self.next_ckpt:
             _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
-            self.next_ckpt += self.cfg.checkpoint_every
+            while self.next_ckpt <= self.num_timesteps:
+                self.next_ckpt = (self.next_ckpt // self.cfg.checkpoint_every + 1) * (
+                    self.cfg.checkpoint_every
+                )
             if self.eval_hook is not None:
                 start = time.perf_counter()
                 keep_going = self.eval_hook(self.run_dir, self.num_timesteps)
@@ -247,18 +369,39 @@ def train(
     eval_hook=None,
     command: list[str] | None = None,
     stats: dict | None = None,
+    clean: bool = False,
+    warn=None,
 ) -> Path:
     """Train a policy; returns the path of the exported policy (RUN/policy.zip).
+
+    ``run_dir`` is locked while training (a second writer is refused). ``resume`` continues the
+    run from its newest complete checkpoint; every setting must equal the saved one, except a
+    longer ``total_steps`` (and ``nthread``, which does not change results). Without ``resume`` a
+    folder holding an earlier run's files is refused, unless ``clean`` deletes them first. SIGINT
+    and SIGTERM write a checkpoint and raise :class:`TrainingInterrupted`.
 
     ``eval_hook(run_dir, steps)``, if given, runs after every checkpoint (used by the benchmarks);
     returning False stops training. ``stats``, if given, receives the wall-clock split [s]:
     ``rollout`` (of which ``env_step``), ``update``, ``eval`` and the env steps done.
     """
+
+    run_dir = Path(run_dir)
+    if str(run_dir) in ("", "."):
+        raise ValueError("--out must name a run folder (got the current directory)")
+    with RunLock(run_dir):
+        return _train_locked(
+            env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stats, clean, warn
+        )
+
+
+def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stats, clean, warn):
+    import signal
+
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
-    run_dir = Path(run_dir)
+    warn = warn or (lambda line: print(f"lorm: warning: {line}", file=sys.stderr))
     torch.set_num_threads(cfg.torch_threads)
     set_random_seed(cfg.seed)
     config_record = {
@@ -268,20 +411,41 @@ def train(
         "versions": environment_versions(),
         "git": git_state(),
     }
-    existing = latest_checkpoint(run_dir) if resume else None
+    existing = latest_checkpoint(run_dir, warn=warn) if resume else None
     if resume and existing is None:
         raise FileNotFoundError(f"--resume: no checkpoint in {run_dir} (no latest.json)")
-    if not resume and (run_dir / "latest.json").exists():
-        raise FileExistsError(
-            f"{run_dir} already holds a run; pass --resume to continue it or choose another --out"
-        )
+    if not resume:
+        leftovers = run_leftovers(run_dir)
+        if leftovers and (run_dir / "latest.json").exists() and not clean:
+            raise FileExistsError(
+                f"{run_dir} already holds a run; pass --resume to continue it, --overwrite to "
+                "delete it, or choose another --out"
+            )
+        if leftovers and not clean:
+            raise FileExistsError(
+                f"{run_dir} holds files of an earlier run ({', '.join(leftovers)}); pass "
+                "--overwrite to delete them first, or choose another --out"
+            )
+        clean_run(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if existing is not None:
         saved = json.loads((run_dir / "config.json").read_text())
-        if saved["env"] != json.loads(json.dumps(config_record["env"])):
+        new = json.loads(json.dumps(config_record, default=str))
+        compare_saved(saved["env"], new["env"], "env")
+        compare_saved(saved["train"], new["train"], "training", allow=("total_steps", "nthread"))
+        if cfg.total_steps < saved["train"]["total_steps"]:
             raise ValueError(
-                f"--resume: the env config differs from the one saved in {run_dir / 'config.json'}"
+                f"--resume: --total-steps {cfg.total_steps} is shorter than the run's "
+                f"{saved['train']['total_steps']}; only a longer total is allowed"
             )
+        if (
+            cfg.total_steps != saved["train"]["total_steps"]
+            or cfg.nthread != saved["train"]["nthread"]
+        ):
+            saved["train"].update(total_steps=cfg.total_steps, nthread=cfg.nthread)
+            saved.setdefault("resumed", []).append({"command": config_record["command"],
+                                                    "total_steps": cfg.total_steps})  # fmt: skip
+            atomic_write_text(run_dir / "config.json", json.dumps(saved, indent=2, default=str))
     else:
         atomic_write_text(run_dir / "config.json", json.dumps(config_record, indent=2, default=str))
 
@@ -313,17 +477,37 @@ def train(
         callback = ProgressCallback(
             run_dir, venv, cfg, start_steps, quiet, eval_hook, start_wall_s=start_wall_s
         )
-        model.learn(
-            total_timesteps=remaining,
-            callback=callback,
-            reset_num_timesteps=existing is None,
-            tb_log_name="ppo",
-        )
+
+        def request_stop(signum, frame):  # checkpoint at the next env step, then stop
+            callback.stop_signal = signum
+
+        handlers = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                handlers[sig] = signal.signal(sig, request_stop)
+            except ValueError:  # not the main thread: no handlers, as before
+                pass
+        try:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callback,
+                reset_num_timesteps=existing is None,
+                tb_log_name="ppo",
+            )
+        finally:
+            for sig, handler in handlers.items():
+                signal.signal(sig, handler)
+        if callback.stop_signal is not None:
+            steps, _ = latest_checkpoint(run_dir)
+            raise TrainingInterrupted(
+                f"stopped by {signal.Signals(callback.stop_signal).name} at {steps:,} steps; "
+                f"checkpoint saved; continue with: lorm train --out {run_dir} --resume"
+            )
         _save_checkpoint(run_dir, model, venv, model.num_timesteps)
         if stats is not None:
             stats.update(callback.timing, env_step=venv.unwrapped.step_seconds)
             stats["steps"] = model.num_timesteps - start_steps
-    steps, ckpt = latest_checkpoint(run_dir)
+    steps, ckpt = latest_checkpoint(run_dir, warn=warn)
     return export_policy(
         ckpt, run_dir / "policy.zip", env_cfg, train_info={"steps": steps, **asdict(cfg)}
     )
