@@ -337,3 +337,21 @@ def test_rollout_command_round_trips(tmp_path):
     back = Rollout.load(path)
     np.testing.assert_array_equal(back.command, rollout.command)
     assert back.target_speed_mps == 0.2
+
+
+def test_shipped_grid_is_what_build_grid_records(tmp_path, capsys):
+    from lorm.cli import main
+
+    assert main(["reference", "build-grid", "--out", str(tmp_path / "g.npz")]) == 0
+    new, shipped = load_reference_grid(tmp_path / "g.npz"), load_reference_grid()
+    for name in ("states", "actions", "qpos", "qvel"):
+        np.testing.assert_array_equal(getattr(new, name), getattr(shipped, name))
+    assert new.metadata["robot_checksum"] == shipped.metadata["robot_checksum"]
+
+
+def test_grid_of_another_robot_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="rebuild it with `lorm reference build-grid`"):
+        load_reference_grid(expected_checksum="0000")
+    (tmp_path / "bad.npz").write_bytes(b"nope")
+    with pytest.raises(ValueError, match="corrupt"):
+        load_reference_grid(tmp_path / "bad.npz")

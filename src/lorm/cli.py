@@ -85,6 +85,15 @@ def cmd_reference(args) -> None:
         ref = record_reference(args.servo)
         out = ref.save(Path(args.out) if args.out else reference_path(args.servo))
         print(f"wrote {out} (robot checksum {ref.metadata['robot_checksum']})")
+    elif args.action == "build-grid":
+        from lorm.reference.commanded import grid_path, record_reference_grid
+
+        grid = record_reference_grid(
+            args.servo, progress=lambda i, n: print(f"cycle {i}/{n}", end="\r", file=sys.stderr)
+        )
+        out = grid.save(Path(args.out) if args.out else grid_path(args.servo))
+        print(f"wrote {out} ({grid.states.shape[0] * grid.states.shape[1] * grid.states.shape[2]} "
+              f"cycles, robot checksum {grid.metadata['robot_checksum']})")  # fmt: skip
     elif args.action == "eval":
         from lorm.evaluation.metrics import compute_metrics
         from lorm.reference.record import evaluate_engine
@@ -219,9 +228,6 @@ def _saved_run(run: Path) -> dict | None:
 
 
 # --- eval --------------------------------------------------------------------------------------
-DEFAULT_EVAL_COMMAND = (0.3, 0.0, 0.0)  # [m/s, m/s, rad/s] `lorm eval` of a commanded policy
-
-
 def read_command_schedule(path: str) -> tuple[tuple[float, float, float, float], ...]:
     """Rows ``t v_x v_y ω_z`` (s, m/s, m/s, rad/s) from a text file: commas or spaces between
     values, ``#`` comments and one header line of names allowed. Each row holds until the next."""
@@ -257,6 +263,7 @@ def read_command_schedule(path: str) -> tuple[tuple[float, float, float, float],
 def _command_changes(args, trained) -> dict:
     """Eval config changes of the command options (task "command" only)."""
     from lorm.envs.config import CommandConfig
+    from lorm.evaluation.runner import DEFAULT_EVAL_COMMAND
 
     given = args.command is not None or args.command_schedule is not None
     if trained.task != "command":
@@ -466,7 +473,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_render_pose)
 
     p = sub.add_parser("reference", help="build, evaluate or plot the reference gait")
-    p.add_argument("action", choices=("build", "eval", "plot"))
+    p.add_argument(
+        "action", choices=("build", "build-grid", "eval", "plot"),
+        help="build: record the 18-phase reference; build-grid: record the commanded reference "
+        "grid (task command); eval: the engine open loop; plot: Fig. 5",
+    )  # fmt: skip
     _add_terrain_args(p)
     p.add_argument("--steps", type=int, default=1440)
     p.add_argument("--json", action="store_true")
@@ -539,7 +550,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
         help="commanded policies: hold v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left +); "
-        f"default {' '.join(map(str, DEFAULT_EVAL_COMMAND))}",
+        "default 0.3 0 0 (lorm.evaluation.runner.DEFAULT_EVAL_COMMAND)",
     )  # fmt: skip
     p.add_argument(
         "--command-schedule", metavar="FILE",

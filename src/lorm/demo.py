@@ -7,7 +7,6 @@ and writes the plots (paper Figs. 13, 14, 20) and an MP4 of both into one output
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 import time
@@ -16,7 +15,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lorm.evaluation.metrics import compute_metrics, format_table
-from lorm.evaluation.runner import run_episode
+from lorm.evaluation.runner import evaluation_config, run_episode
 from lorm.policies import load_policy, resolve_policy_path
 from lorm.reference.record import evaluate_engine
 from lorm.robot.model import build_model
@@ -48,7 +47,8 @@ def run_demo(out: Path, steps: int = 1440, video: bool = True, policy: str = "fa
         if have_policy:
             pol = load_policy(policy)
             bar.set_description(f"policy {pol.name}")
-            env_cfg = dataclasses.replace(pol.env_config, action_noise_std=0.0)
+            # Plain ground, as the reference and the plots (whatever ground the policy knows).
+            env_cfg = evaluation_config(pol.env_config, terrain=TerrainConfig("plain"))
             rollout, _ = run_episode(
                 pol, env_cfg, steps=steps, seed=0, label=pol.name, progress=lambda k: bar.update(1)
             )

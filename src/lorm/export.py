@@ -291,22 +291,16 @@ def export_run(
 
 REGRESSION_SEED = 7  # neither a selection seed nor a reported one
 REGRESSION_STEPS = 480
-REGRESSION_COMMAND = (0.3, 0.0, 0.0)  # task command: the regression episode's command
 REGRESSION_KEYS = ("forward_distance_m", "max_lateral_deviation_m", "max_heading_deviation_deg",
                    "fell")  # fmt: skip
 
 
 def regression_config(trained: LormConfig) -> LormConfig:
-    """The regression episode's config: the policy's evaluation config on its own terrain (plain
-    for a policy trained on a mix), the command :data:`REGRESSION_COMMAND` for task command."""
+    """The regression episode's config: the policy's evaluation config, on its own terrain (the
+    config's terrain for a policy trained on a mix), with the default command for task command."""
     from lorm.evaluation.runner import evaluation_config
 
-    changes = {}
-    if trained.task == "command":
-        changes["command"] = dataclasses.replace(
-            trained.command, fixed=REGRESSION_COMMAND, schedule=()
-        )
-    return evaluation_config(trained, **changes)
+    return evaluation_config(trained)
 
 
 def regression_record(policy: Policy) -> dict:

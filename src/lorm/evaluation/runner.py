@@ -41,9 +41,14 @@ class RolloutRecorder:
         )  # fmt: skip
 
 
+DEFAULT_EVAL_COMMAND = (0.3, 0.0, 0.0)  # [m/s, m/s, rad/s] a commanded policy's default command
+
+
 def evaluation_config(trained: LormConfig, **changes) -> LormConfig:
     """The config a trained policy is evaluated in by default: its own, without training noise,
-    pushes or domain randomization (each can be asked for again through ``changes``)."""
+    pushes or domain randomization, and for task command the held command
+    :data:`DEFAULT_EVAL_COMMAND` (each can be asked for again through ``changes``). The one rule
+    behind ``lorm eval``, ``lorm demo``, the experiments and the export's selection."""
     from lorm.envs.config import RandomizationConfig
 
     base = dataclasses.replace(
@@ -52,6 +57,10 @@ def evaluation_config(trained: LormConfig, **changes) -> LormConfig:
         pushes=dataclasses.replace(trained.pushes, force_x=0.0, force_y=0.0),
         randomization=RandomizationConfig(),
     )
+    if trained.task == "command" and trained.command.random:
+        base = dataclasses.replace(
+            base, command=dataclasses.replace(trained.command, fixed=DEFAULT_EVAL_COMMAND)
+        )
     return dataclasses.replace(base, **changes)
 
 
