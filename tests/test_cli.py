@@ -159,3 +159,26 @@ def test_bad_config_file(text, message, tmp_path, capsys):
     cfg.write_text(text)
     assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "r")]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[train]\ngamma = 5.0\n", "gamma must be in (0.0, 1.0]"),
+        ("[train]\nnet_arch = 128\n", "net_arch must be a list"),
+        ("[train]\nclip_range = -1\n", "clip_range must be in"),
+        ("[train]\ngae_lambda = 2\n", "gae_lambda must be in"),
+        ('[env]\ntarget_speed = "fast"\n', "target_speed must be a number"),
+        ("[env]\ntarget_speed = inf\n", "target_speed must be a finite number"),
+        ("[env.pushes]\nforce_x = nan\n", "pushes.force_x must be a finite force"),
+        ('[env.command]\nvx_range = [0.5, 0.1]\n', "vx_range"),
+        ("[env.randomization]\nfriction = [0, 1]\n", "friction"),
+    ],
+)
+def test_bad_values_in_a_config_file_exit_2_before_training(text, message, tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("lorm: error:") and message in err[-1], err[-1]
+    assert not (tmp_path / "run").exists()

@@ -202,7 +202,7 @@ def cmd_train(args) -> None:
                       ("nthread", "nthread"), ("checkpoint_every", "checkpoint_every")):  # fmt: skip
         if getattr(args, arg) is not None:
             train_over[name] = getattr(args, arg)
-    if "net_arch" in train_over:
+    if isinstance(train_over.get("net_arch"), list):
         train_over["net_arch"] = tuple(train_over["net_arch"])
     preset = args.preset or train_over.pop("preset", preset_default)
     train_over.pop("preset", None)

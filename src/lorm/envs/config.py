@@ -258,9 +258,14 @@ class LormConfig:
             if value not in valid:
                 raise ValueError(f"{name} must be one of {', '.join(valid)}; got {value!r}")
 
-        def positive(name, value, allow_zero=False):
-            if not (value >= 0 if allow_zero else value > 0):
-                raise ValueError(f"{name} must be {'>= 0' if allow_zero else '> 0'}; got {value!r}")
+        def positive(name, value, allow_zero=False, at_most=1e6):
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise ValueError(f"{name} must be a number; got {value!r}")
+            low = ">= 0" if allow_zero else "> 0"
+            if not (np.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+                raise ValueError(f"{name} must be a finite number {low}; got {value!r}")
+            if value > at_most:
+                raise ValueError(f"{name} must be {low} and <= {at_most:g}; got {value!r}")
 
         choice("task", self.task, TASKS)
         choice("init", self.init, INIT_MODES)
@@ -269,11 +274,11 @@ class LormConfig:
         choice("servo", self.servo, tuple(SERVO_MODELS))
         if not isinstance(self.terrain, TerrainConfig):
             raise ValueError(f"terrain must be a TerrainConfig; got {type(self.terrain).__name__}")
-        positive("target_speed", self.target_speed)
-        positive("l_max", self.l_max)
-        positive("action_noise_std", self.action_noise_std, allow_zero=True)
-        positive("action_scale", self.action_scale)
-        positive("com_height_limit", self.com_height_limit, allow_zero=True)
+        positive("target_speed", self.target_speed, at_most=2.0)  # [m/s]
+        positive("l_max", self.l_max, at_most=0.2)  # [m per step]
+        positive("action_noise_std", self.action_noise_std, allow_zero=True, at_most=1.0)
+        positive("action_scale", self.action_scale, at_most=3.0)
+        positive("com_height_limit", self.com_height_limit, allow_zero=True, at_most=1.0)
         for name in ("heading_penalty_deg", "tilt_limit_deg", "heading_limit_deg"):
             value = getattr(self, name)
             if not 0 < value <= 180:
@@ -306,6 +311,15 @@ class LormConfig:
                 raise ValueError(f"{name} must be a {cls.__name__}")
         p = self.pushes
         choice("pushes.axes", p.axes, PUSH_AXES)
+        for name in ("force_x", "force_y"):
+            force = getattr(p, name)
+            if not isinstance(force, int | float) or not np.isfinite(force) or abs(force) > 1000:
+                raise ValueError(
+                    f"pushes.{name} must be a finite force in [-1000, 1000] N; got {force!r}"
+                )
+        for name in ("interval", "duration", "start"):
+            if not isinstance(getattr(p, name), int):
+                raise ValueError(f"pushes.{name} must be an integer; got {getattr(p, name)!r}")
         if p.interval < 1 or p.duration < 0 or p.duration > p.interval or p.start < 0:
             raise ValueError(
                 "pushes need interval >= 1, 0 <= duration <= interval and start >= 0; "

@@ -45,6 +45,8 @@ class TerrainConfig:
             raise ValueError(f"unknown terrain {self.name!r}; valid choices: {', '.join(TERRAINS)}")
         if not 0.0 <= self.angle < MAX_ANGLE:
             raise ValueError(f"terrain angle must be in [0, {MAX_ANGLE}) rad, got {self.angle}")
+        if not np.isfinite(self.amplitude) or self.amplitude > 0.2:
+            raise ValueError(f"terrain amplitude must be in [0, 0.2] m, got {self.amplitude}")
         if self.amplitude < 0.0:
             raise ValueError(f"terrain amplitude must be >= 0 m, got {self.amplitude}")
         if self.bump_size <= 0.0:

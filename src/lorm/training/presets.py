@@ -54,8 +54,38 @@ class TrainConfig:
                 f"num_envs × n_steps ({self.num_envs * self.n_steps}) must be a multiple of "
                 f"batch_size ({self.batch_size})"
             )
+
+        def in_range(name, lo, hi, lo_open=False):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise ValueError(f"training option {name} must be a number; got {value!r}")
+            ok = (lo < value if lo_open else lo <= value) and value <= hi
+            if not ok:
+                low = "(" if lo_open else "["
+                raise ValueError(
+                    f"training option {name} must be in {low}{lo}, {hi}]; got {value!r}"
+                )
+
         if not 0 < self.learning_rate < 1:
             raise ValueError(f"learning_rate must be in (0, 1); got {self.learning_rate}")
+        in_range("gamma", 0.0, 1.0, lo_open=True)
+        in_range("gae_lambda", 0.0, 1.0)
+        in_range("clip_range", 0.0, 1.0, lo_open=True)
+        in_range("ent_coef", 0.0, 1.0)
+        in_range("max_grad_norm", 0.0, 1e3, lo_open=True)
+        in_range("log_std_init", -20.0, 5.0)
+        if (
+            not isinstance(self.net_arch, tuple | list)
+            or not self.net_arch
+            or not all(
+                isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 4096
+                for n in self.net_arch
+            )
+        ):
+            raise ValueError(
+                f"training option net_arch must be a list of layer sizes (integers 1-4096); "
+                f"got {self.net_arch!r}"
+            )
         if self.activation not in ("tanh", "relu", "elu"):
             raise ValueError(f"activation must be tanh, relu or elu; got {self.activation!r}")
 
