@@ -15,13 +15,13 @@ Prints a markdown table and, last, one JSON object with every row.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
 
 from lorm.cli import read_command_schedule
-from lorm.envs.config import CommandConfig
 from lorm.evaluation.metrics import compute_metrics
 from lorm.evaluation.runner import evaluation_config, run_episodes
 from lorm.evaluation.walk_conditions import evaluate_conditions, markdown_table
@@ -49,7 +49,7 @@ def main() -> None:
     rows = read_command_schedule(str(SCHEDULE))
     cfg = evaluation_config(
         policy.env_config,
-        command=CommandConfig(schedule=rows, reference=policy.env_config.command.reference),
+        command=dataclasses.replace(policy.env_config.command, fixed=None, schedule=rows),
     )
     episodes = run_episodes(policy, cfg, args.steps, args.seeds, policy.name)
     falls = sum(r.fall_step is not None for r, _ in episodes)

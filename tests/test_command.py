@@ -202,6 +202,20 @@ def test_command_rewards_peak_at_the_command():
     assert r_vx[1] < 1 and r_vy[1] < 1 and r_wz[2] < r_wz[1] < 1
 
 
+def test_tent_kernel_has_a_constant_slope_up_to_the_command():
+    c = CommandConfig(vx_kernel="tent", vx_tent_min=0.15)
+    v = np.array([0.0, 0.15, 0.3, 0.45, 0.6, 0.9])
+    cmd = np.tile([0.6, 0.0, 0.0], (len(v), 1))
+    r_vx, _, _ = command_velocity_terms(v * CONTROL_DT, 0 * v, 0 * v, cmd, c)
+    np.testing.assert_allclose(r_vx, [0.0, 0.25, 0.5, 0.75, 1.0, 0.5], atol=1e-12)
+    small = command_velocity_terms(np.array([0.0]), np.zeros(1), np.zeros(1),
+                                   np.array([[0.05, 0, 0]]), c)[0]  # fmt: skip
+    assert small[0] == pytest.approx(1 - 0.05 / 0.15)  # half-width at least vx_tent_min
+    gauss = CommandConfig(vx_kernel="gauss")
+    g = command_velocity_terms(v * CONTROL_DT, 0 * v, 0 * v, cmd, gauss)[0]
+    assert g[4] == 1.0 and g[0] < 1e-10  # Eq. 21's form: no slope far from the command
+
+
 def _run(cfg: LormConfig, n: int, steps: int = 60):
     sim = LormBatch(cfg, num_envs=n, nthread=2)
     sim.seed(np.arange(n), [10 + i for i in range(n)])

@@ -262,7 +262,6 @@ def read_command_schedule(path: str) -> tuple[tuple[float, float, float, float],
 
 def _command_changes(args, trained) -> dict:
     """Eval config changes of the command options (task "command" only)."""
-    from lorm.envs.config import CommandConfig
     from lorm.evaluation.runner import DEFAULT_EVAL_COMMAND
 
     given = args.command is not None or args.command_schedule is not None
@@ -276,15 +275,14 @@ def _command_changes(args, trained) -> dict:
     if args.command is not None and args.command_schedule is not None:
         raise CliError("give --command or --command-schedule, not both")
     if args.command_schedule is not None:
-        cmd = CommandConfig(schedule=read_command_schedule(args.command_schedule))
+        rows = read_command_schedule(args.command_schedule)
+        cmd = dataclasses.replace(trained.command, fixed=None, schedule=rows)
     else:
         values = tuple(args.command) if args.command is not None else DEFAULT_EVAL_COMMAND
         if not all(np.isfinite(values)):
             raise CliError(f"--command: values must be finite numbers; got {list(values)}")
-        cmd = CommandConfig(fixed=values)
-    kept = {k: getattr(trained.command, k) for k in ("reference", "vx_scale", "vy_sigma",
-            "wz_sigma", "vx_weight", "vy_weight", "wz_weight")}  # fmt: skip
-    return {"command": dataclasses.replace(cmd, **kept)}
+        cmd = dataclasses.replace(trained.command, fixed=values, schedule=())
+    return {"command": cmd}
 
 
 def _robot_changes(args) -> dict:

@@ -93,11 +93,13 @@ class CommandConfig:
     in ``wz_range`` (zero otherwise). Evaluation holds ``fixed`` or follows ``schedule`` (rows of
     time [s], v_x, v_y, ω_z; each row holds until the next).
 
-    The reward of the command (paper Eq. 21's form, one term per axis) is
-    ``vx_weight exp(-vx_scale (dx - v_x dt)²) + vy_weight exp(-((v̄_y - v_y) / vy_sigma)²)
-    + wz_weight exp(-((ω̄_z - ω_z) / wz_sigma)²)``, dx the torso's forward step in its heading frame
-    over one control step dt, v̄_y and ω̄_z averaged over the last gait cycle (the body sways
-    sideways and yaws within a cycle).
+    The reward of the command (one term per axis) is ``vx_weight r_vx + vy_weight
+    exp(-((v̄_y - v_y) / vy_sigma)²) + wz_weight exp(-((ω̄_z - ω_z) / wz_sigma)²)``, dx the torso's
+    forward step in its heading frame over one control step dt, v̄_y and ω̄_z averaged over the last
+    gait cycle (the body sways sideways and yaws within a cycle). ``vx_kernel="tent"`` (default):
+    r_vx = max(0, 1 - |dx - v_x dt| / (max(|v_x|, vx_tent_min) dt)), a constant slope toward the
+    command like Eq. 20's; ``"gauss"``: r_vx = exp(-vx_scale (dx - v_x dt)²), Eq. 21's form, whose
+    slope vanishes far from the command (it learned too slowly, docs/RESULTS.md).
     """
 
     vx_range: tuple[float, float] = (0.0, 0.6)  # [m/s]
@@ -111,7 +113,9 @@ class CommandConfig:
     fixed: tuple[float, float, float] | None = None  # hold this command (evaluation)
     schedule: tuple[tuple[float, float, float, float], ...] = ()  # (t [s], v_x, v_y, ω_z) rows
     reference: str = "grid"  # "grid": the engine's cycle for the command; "fixed": the paper's one
-    vx_scale: float = 1e5  # [1/m²] Eq. 21's 1e5
+    vx_kernel: str = "tent"  # "tent" or "gauss"
+    vx_tent_min: float = 0.15  # [m/s] the tent's least half-width
+    vx_scale: float = 1e5  # [1/m²] Eq. 21's 1e5 (kernel "gauss")
     vy_sigma: float = 0.05  # [m/s]
     wz_sigma: float = 0.15  # [rad/s]
     vx_weight: float = 0.5
@@ -155,7 +159,9 @@ class CommandConfig:
                 f"command.reference must be one of {', '.join(COMMAND_REFERENCES)}; "
                 f"got {self.reference!r}"
             )
-        for name in ("vx_scale", "vy_sigma", "wz_sigma"):
+        if self.vx_kernel not in ("tent", "gauss"):
+            raise ValueError(f"command.vx_kernel must be tent or gauss; got {self.vx_kernel!r}")
+        for name in ("vx_scale", "vx_tent_min", "vy_sigma", "wz_sigma"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"command.{name} must be > 0; got {getattr(self, name)!r}")
         for name in ("vx_weight", "vy_weight", "wz_weight"):

@@ -9,7 +9,9 @@
     r_velocity = 50 min(dx, L_max)              task "fast"         Eq. 20, dx [m] per control step
     r_velocity = exp(-1e5 (dx - v_t dt)^2)      task "track"        Eq. 21
     heading_penalty = -1 if |yaw| > 20 deg else 0                   Eq. 22 (the paper's y-up "pitch")
-    r_velocity = w_x exp(-vx_scale (dx - v_x dt)^2)             task "command" (ours, Eq. 21's form
+    r_velocity = w_x r_vx                                        task "command" (ours, Eq. 21's form
+                 r_vx = exp(-vx_scale (dx - v_x dt)^2) ("gauss")  or, with a constant slope like
+                 r_vx = max(0, 1 - |dx - v_x dt| / (max(|v_x|, m) dt)) ("tent", Eq. 20's slope)
                  + w_y exp(-((vy - v_y) / s_y)^2)                per axis; dx the forward step in the
                  + w_z exp(-((wz - w_z) / s_z)^2)                heading frame, vy and wz averaged
                                                                  over the last gait cycle); yaw of
@@ -82,7 +84,11 @@ def command_velocity_terms(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Task "command": (r_vx, r_vy, r_wz) for the forward step dx [m] in the heading frame, the
     cycle-averaged sideways speed vy [m/s] and turn rate wz [rad/s], against (N, 3) commands."""
-    r_vx = np.exp(-cfg.vx_scale * (forward_step - command[:, 0] * CONTROL_DT) ** 2)
+    if cfg.vx_kernel == "tent":  # Eq. 20's constant slope, peaked at the command
+        width = np.maximum(np.abs(command[:, 0]), cfg.vx_tent_min) * CONTROL_DT
+        r_vx = np.maximum(0.0, 1.0 - np.abs(forward_step - command[:, 0] * CONTROL_DT) / width)
+    else:  # Eq. 21's form
+        r_vx = np.exp(-cfg.vx_scale * (forward_step - command[:, 0] * CONTROL_DT) ** 2)
     r_vy = np.exp(-(((vy - command[:, 1]) / cfg.vy_sigma) ** 2))
     r_wz = np.exp(-(((wz - command[:, 2]) / cfg.wz_sigma) ** 2))
     return r_vx, r_vy, r_wz
