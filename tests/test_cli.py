@@ -171,7 +171,7 @@ def test_bad_config_file(text, message, tmp_path, capsys):
         ('[env]\ntarget_speed = "fast"\n', "target_speed must be a number"),
         ("[env]\ntarget_speed = inf\n", "target_speed must be a finite number"),
         ("[env.pushes]\nforce_x = nan\n", "pushes.force_x must be a finite force"),
-        ('[env.command]\nvx_range = [0.5, 0.1]\n', "vx_range"),
+        ("[env.command]\nvx_range = [0.5, 0.1]\n", "vx_range"),
         ("[env.randomization]\nfriction = [0, 1]\n", "friction"),
     ],
 )

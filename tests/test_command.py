@@ -369,3 +369,27 @@ def test_grid_of_another_robot_is_refused(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"nope")
     with pytest.raises(ValueError, match="corrupt"):
         load_reference_grid(tmp_path / "bad.npz")
+
+
+def test_curriculum_grows_the_randomization_with_training_samples():
+    from lorm.envs.config import PushConfig
+
+    rz = dataclasses.replace(RANDOM, ramp_steps=1000)
+    pushes = PushConfig(force_x=10.0, force_y=6.0, interval=5, duration=2, start=0)
+    cfg = _cmd(seed=0, randomization=rz, pushes=pushes)
+    sim = LormBatch(cfg, num_envs=6)
+    assert sim.strength == 1.0  # outside training: full strength
+    sim.curriculum_steps = 0
+    sim.reset()
+    mass = sim.batch.expanded("body_mass")
+    np.testing.assert_allclose(mass, np.broadcast_to(sim.model.body_mass, mass.shape))
+    assert np.all(sim.terrain_id == 0) and np.all(sim.latency == 0)
+    sim.step(np.zeros((6, 12)))
+    assert np.all(sim.push == 0.0)  # pushes of zero force at strength 0
+    sim.curriculum_steps = 500  # half way: factors within half the range
+    sim.reset()
+    ratio = sim.batch.expanded("body_mass")[:, 1:] / sim.model.body_mass[1:]
+    assert np.all((ratio >= 0.925 - 1e-12) & (ratio <= 1.075 + 1e-12))
+    assert not np.allclose(ratio, 1.0)
+    sim.step(np.zeros((6, 12)))
+    assert np.all(np.abs(sim.push[:, 0]) <= 5.0) and np.abs(sim.push).max() > 0

@@ -190,7 +190,13 @@ class RandomizationConfig:
     """Domain randomization, drawn per simulation at every reset; every range (1, 1) or 0 is off
     (the default, and what the paper's tasks use). Factors multiply the model's value.
 
-    ``terrains``: draw each episode's ground from these (empty: the config's ``terrain``)."""
+    ``terrains``: draw each episode's ground from these (empty: the config's ``terrain``).
+
+    ``ramp_steps`` > 0 is a curriculum: over the first ``ramp_steps`` training samples every range
+    widens linearly from the model's value to its full width, the latency, observation noise and
+    push forces grow from 0, and an episode draws from ``terrains`` (else the first one) with odds
+    growing from 0 to 1. Training tells the env how far it is (``LormBatch.curriculum_steps``);
+    outside training (or with 0) everything is at full strength."""
 
     mass_scale: tuple[float, float] = (1.0, 1.0)  # × every link's mass and inertia
     friction: tuple[float, float] = (1.0, 1.0)  # sliding friction of every contact (model: 1)
@@ -200,8 +206,13 @@ class RandomizationConfig:
     obs_noise: float = 0.0  # × OBS_NOISE_STD, Gaussian noise on the observed robot state
     latency_max: float = 0.0  # [control steps] the new targets apply after U(0, this) of a step
     terrains: tuple[TerrainConfig, ...] = ()
+    ramp_steps: int = 0  # [training samples] curriculum length, 0 = full strength from the start
 
     def __post_init__(self) -> None:
+        if not isinstance(self.ramp_steps, int) or self.ramp_steps < 0:
+            raise ValueError(
+                f"randomization.ramp_steps must be an integer >= 0; got {self.ramp_steps!r}"
+            )
         _range(self, "mass_scale", 0.1, 10.0)
         _range(self, "friction", 0.01, 10.0)
         _range(self, "kp_scale", 0.1, 10.0)

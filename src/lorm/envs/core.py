@@ -120,6 +120,7 @@ class LormBatch:
             np.random.default_rng(None if config.seed is None else config.seed + i)
             for i in range(n)
         ]
+        self.curriculum_steps: int | None = None  # training samples so far, set by training
         self.terrain_id = np.zeros(n, dtype=np.int64)
         self.latency = np.zeros(n, dtype=np.int64)  # [substeps] of the previous targets
         self.prev_targets = np.zeros((n, self.model.nu))
@@ -128,6 +129,14 @@ class LormBatch:
             self.obs_noise[STATE_LAYOUT[part]] = std * rz.obs_noise
         if self.commanded:
             self._init_command_state()
+
+    @property
+    def strength(self) -> float:
+        """The randomization curriculum's strength in [0, 1] (RandomizationConfig.ramp_steps)."""
+        ramp = self.config.randomization.ramp_steps
+        if ramp == 0 or self.curriculum_steps is None:
+            return 1.0
+        return min(1.0, self.curriculum_steps / ramp)
 
     # --- task "command" ---------------------------------------------------------------------
     def _init_command_state(self) -> None:
@@ -255,7 +264,9 @@ class LormBatch:
         else:
             phases = np.zeros(len(ids), dtype=np.int64)
         if self.randomizer is not None:
-            self.terrain_id[ids], self.latency[ids] = self.randomizer.draw(ids, self.rngs)
+            self.terrain_id[ids], self.latency[ids] = self.randomizer.draw(
+                ids, self.rngs, self.strength
+            )
         self.steps[ids] = 0
         if self.commanded:
             self.heading_cmd[ids] = 0.0
@@ -324,7 +335,7 @@ class LormBatch:
         if self.config.randomization.obs_noise > 0:
             rows = np.arange(self.num_envs)[ids]
             noise = np.stack([self.rngs[i].standard_normal(STATE_DIM) for i in rows])
-            env_state = env_state + noise * self.obs_noise
+            env_state = env_state + noise * (self.obs_noise * self.strength)
         second = phase >= HALF_PHASES if self.symmetric_policy else None
         if self.symmetric_policy:
             if np.any(second):
@@ -371,6 +382,8 @@ class LormBatch:
             rng = self.rngs[i]
             fx = rng.uniform(-p.force_x, p.force_x)
             fy = rng.uniform(-p.force_y, p.force_y)
+            if self.config.randomization.ramp_steps:  # the curriculum grows the pushes too
+                fx, fy = fx * self.strength, fy * self.strength
             if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways, even odds
                 if rng.integers(2) == 0:
                     fy = 0.0

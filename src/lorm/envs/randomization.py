@@ -15,7 +15,8 @@ kp_scale              actuator_gainprm[:, 0] (kp), actuator_biasprm[:, 1]  one f
 damping_scale         dof_damping of the 20 joints                        one factor per joint
 frictionloss_scale    dof_frictionloss of the 20 joints                   one factor per joint
 terrains              geom_contype / geom_conaffinity: 0 for the geoms    one terrain per episode
-                      of the other terrains
+                      of the other terrains                               (curriculum: the first
+                                                                          one, with odds 1 - s)
 latency_max           (not a model field) the step's first U(0, max)      substeps, per episode
                       substeps keep the previous targets
 ====================  ==================================================  ============================
@@ -73,9 +74,23 @@ class DomainRandomizer:
             np.concatenate(terrain_geoms) if terrain_geoms else np.zeros(0, np.int64)
         )
 
-    def draw(self, ids: np.ndarray, rngs: list) -> tuple[np.ndarray, np.ndarray]:
-        """Randomize simulations ``ids``; returns their terrain index and latency [substeps]."""
+    def draw(
+        self, ids: np.ndarray, rngs: list, strength: float = 1.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Randomize simulations ``ids``; returns their terrain index and latency [substeps].
+        ``strength`` in [0, 1] (the curriculum) narrows every range toward the model's value."""
         cfg, f = self.config, self.fields
+
+        def scaled(r):  # a (low, high) factor range narrowed toward 1
+            return (1.0 + strength * (r[0] - 1.0), 1.0 + strength * (r[1] - 1.0))
+
+        if strength < 1.0:
+            import dataclasses
+
+            cfg = dataclasses.replace(
+                cfg, **{n: scaled(getattr(cfg, n)) for n in cfg.model_terms},
+                latency_max=strength * cfg.latency_max,
+            )  # fmt: skip
         terrain = np.zeros(len(ids), dtype=np.int64)
         latency = np.zeros(len(ids), dtype=np.int64)
         mass_changed = False
@@ -107,6 +122,8 @@ class DomainRandomizer:
                     f[name][i] = values
             if "geom_contype" in f:
                 k = int(rng.integers(len(self.terrain_geoms)))
+                if strength < 1.0 and rng.uniform() >= strength:
+                    k = 0  # the curriculum's first ground
                 contype = self.base["geom_contype"].copy()
                 conaff = self.base["geom_conaffinity"].copy()
                 off = np.setdiff1d(self.all_terrain_geoms, self.terrain_geoms[k])

@@ -275,6 +275,7 @@ class ProgressCallback(BaseCallback):
         import torch
 
         torch.set_num_threads(self.cfg.torch_threads)
+        self.venv.unwrapped.set_curriculum_steps(self.num_timesteps)
         now = time.perf_counter()
         self.timing["update"] += now - self._mark
         self._mark = now

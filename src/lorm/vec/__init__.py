@@ -85,6 +85,10 @@ class LormVecEnv(VecEnv):
         self.step_seconds += time.perf_counter() - start
         return obs, reward.astype(np.float32), done, infos
 
+    def set_curriculum_steps(self, steps: int) -> None:
+        """Training samples so far: drives the randomization curriculum (ramp_steps)."""
+        self.sim.curriculum_steps = int(steps)
+
     def close(self) -> None:
         pass
 
