@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 import lorm  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from lorm.envs.config import COMMAND_REFERENCES
 from lorm.terrain import TERRAINS, TerrainConfig
 
 
@@ -146,6 +147,8 @@ def _env_config_from_args(args, base=None):
         changes["rewards"] = dataclasses.replace(
             cfg.rewards if base else RewardWeights(), imitation=w, task=round(1 - w, 10)
         )
+    if getattr(args, "command_reference", None) is not None:
+        changes["command"] = dataclasses.replace(cfg.command, reference=args.command_reference)
     if getattr(args, "push", None) is not None:
         fx, fy = args.push
         changes["pushes"] = PushConfig(
@@ -507,6 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--push-axes", choices=("one", "both"), default="one",
             help="random pushes along one axis at a time (the paper's, default) or both together",
+        )  # fmt: skip
+        p.add_argument(
+            "--command-reference", choices=COMMAND_REFERENCES,
+            help="task command: the engine's cycle for the command (grid) or the paper's one "
+            "cycle for every command (fixed)",
         )  # fmt: skip
         p.add_argument("--terrain", default=terrain_default, help=f"terrain: {', '.join(TERRAINS)}")
         p.add_argument("--angle", type=float, default=0.1)
