@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import zipfile
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -147,32 +145,18 @@ def load_reference_grid(
     path: Path | str | None = None, servo: str = "webots", expected_checksum: str | None = None
 ) -> CommandedReference:
     """Load a grid file (default: the one shipped for ``servo``); errors as ``load_reference``."""
+    from lorm.reference.motion import read_reference_file
+
     path = Path(path) if path is not None else grid_path(servo)
-    if not path.exists():
-        raise FileNotFoundError(
-            f"commanded reference grid {path} not found; build it with `lorm reference build-grid`"
-        )
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            meta = json.loads(str(z["metadata"]))
-            axes = (z["x_move_m"], z["y_move_m"], z["a_move_rad"])
-            grid = CommandedReference(z["states"], z["actions"], z["qpos"], z["qvel"], axes, meta)
-    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
-        raise ValueError(
-            f"commanded reference grid {path} is corrupt or incomplete: {exc}"
-        ) from exc
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise ValueError(
-            f"commanded reference grid {path} has format version {meta.get('format_version')}, "
-            f"this lorm reads version {FORMAT_VERSION}; rebuild it with `lorm reference build-grid`"
-        )
-    if expected_checksum is not None and meta.get("robot_checksum") != expected_checksum:
-        raise ValueError(
-            f"commanded reference grid {path} was recorded on robot model "
-            f"{meta.get('robot_checksum')}, but the current model is {expected_checksum}; "
-            "rebuild it with `lorm reference build-grid`"
-        )
-    return grid
+
+    def make(z, meta):
+        axes = (z["x_move_m"], z["y_move_m"], z["a_move_rad"])
+        return CommandedReference(z["states"], z["actions"], z["qpos"], z["qvel"], axes, meta)
+
+    return read_reference_file(
+        path, "commanded reference grid", "lorm reference build-grid", FORMAT_VERSION,
+        expected_checksum, make,
+    )  # fmt: skip
 
 
 def record_reference_grid(servo: str = "webots", progress=None) -> CommandedReference:

@@ -99,24 +99,36 @@ def load_reference(
     format version, or a robot checksum that differs from ``expected_checksum``.
     """
     path = Path(path) if path is not None else reference_path(servo)
+
+    def make(z, meta):
+        return ReferenceMotion(z["states"], z["actions"], z["qpos"], z["qvel"], meta)
+
+    return read_reference_file(
+        path, "reference motion file", "lorm reference build", FORMAT_VERSION, expected_checksum,
+        make,
+    )  # fmt: skip
+
+
+def read_reference_file(path: Path, what: str, build: str, version: int, expected_checksum, make):
+    """Open a reference ``.npz`` written by lorm and ``make(npz, metadata)`` from it, refusing a
+    missing file (``FileNotFoundError``), a corrupt one, another format ``version`` or another
+    robot checksum (``ValueError``, each saying to rebuild it with ``build``)."""
     if not path.exists():
-        raise FileNotFoundError(
-            f"reference motion file {path} not found; build it with `lorm reference build`"
-        )
+        raise FileNotFoundError(f"{what} {path} not found; build it with `{build}`")
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["metadata"]))
-            ref = ReferenceMotion(z["states"], z["actions"], z["qpos"], z["qvel"], meta)
+            obj = make(z, meta)
     except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
-        raise ValueError(f"reference motion file {path} is corrupt or incomplete: {exc}") from exc
-    if meta.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{what} {path} is corrupt or incomplete: {exc}") from exc
+    if meta.get("format_version") != version:
         raise ValueError(
-            f"reference motion file {path} has format version {meta.get('format_version')}, "
-            f"this lorm reads version {FORMAT_VERSION}; rebuild it with `lorm reference build`"
+            f"{what} {path} has format version {meta.get('format_version')}, "
+            f"this lorm reads version {version}; rebuild it with `{build}`"
         )
     if expected_checksum is not None and meta.get("robot_checksum") != expected_checksum:
         raise ValueError(
-            f"reference motion file {path} was recorded on robot model {meta.get('robot_checksum')}, "
-            f"but the current model is {expected_checksum}; rebuild it with `lorm reference build`"
+            f"{what} {path} was recorded on robot model {meta.get('robot_checksum')}, "
+            f"but the current model is {expected_checksum}; rebuild it with `{build}`"
         )
-    return ref
+    return obj
