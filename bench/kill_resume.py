@@ -1,7 +1,8 @@
 """Kill -9 training at random moments and resume it with ``--resume`` alone (issue 13).
 
 For each of ``--runs`` trainings (a tiny run: 8 simulations, checkpoint every 1024 samples, 8192
-samples in all): start ``lorm train``, SIGKILL it after a random time, resume with
+samples in all): start ``lorm train``, SIGKILL it at a random moment of its training (uniform over the uninterrupted run's training
+time, counted from its first update), resume with
 ``lorm train --out RUN --resume`` until it finishes, and check that it reaches the total, lost at
 most one checkpoint interval of samples, and how its final policy compares with an uninterrupted run
 of the same seed (max abs difference of the policy parameters). Lost samples: the last learning
@@ -58,12 +59,14 @@ def main() -> None:
     proc = _train(ref, *ARGS)
     assert proc.wait() == 0, proc.stderr.read().decode()
     reference = _params(ref / "policy.zip")
-    full_s = time.perf_counter() - start
+    train_s = read_progress(ref)[-1]["wall_s"]  # the training itself, without start-up
     rows = []
     for k in range(args.runs):
         run = root / f"run{k}"
         proc = _train(run, *ARGS)
-        delay = rng.uniform(0.2, 1.0) * full_s
+        while not (run / "progress.csv").exists() and proc.poll() is None:
+            time.sleep(0.05)  # training has started: its first update is done
+        delay = rng.uniform(0.0, 1.0) * train_s
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
