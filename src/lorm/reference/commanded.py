@@ -27,7 +27,6 @@ commanded form of the paper's "Symmetrization of reference".
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +34,6 @@ import numpy as np
 from lorm.gait import GaitParams
 from lorm.robot.constants import CONTROL_DT, DEG, HALF_PHASES, NUM_PHASES
 from lorm.symmetry import STATE_LAYOUT, mirror_free_joint, mirror_joints, mirror_state
-from lorm.utils import atomic_output
 
 FORMAT_VERSION = 1
 PACKAGE_GRID = Path(__file__).resolve().parent.parent / "data" / "reference_grid_webots.npz"
@@ -130,15 +128,12 @@ class CommandedReference:
         return out
 
     def save(self, path: Path | str) -> Path:
-        path = Path(path)
-        meta = dict(self.metadata, format_version=FORMAT_VERSION)
-        with atomic_output(path, suffix=".npz") as tmp:
-            np.savez_compressed(
-                tmp, states=self.states, actions=self.actions, qpos=self.qpos, qvel=self.qvel,
-                x_move_m=self.axes[0], y_move_m=self.axes[1], a_move_rad=self.axes[2],
-                metadata=np.array(json.dumps(meta, sort_keys=True)),
-            )  # fmt: skip
-        return path
+        """Write atomically (see :func:`lorm.reference.motion.write_reference_file`)."""
+        from lorm.reference.motion import write_reference_file
+
+        arrays = {"states": self.states, "actions": self.actions, "qpos": self.qpos, "qvel": self.qvel,
+                  "x_move_m": self.axes[0], "y_move_m": self.axes[1], "a_move_rad": self.axes[2]}  # fmt: skip
+        return write_reference_file(path, arrays, self.metadata, FORMAT_VERSION)
 
 
 def load_reference_grid(

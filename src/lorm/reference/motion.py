@@ -80,14 +80,23 @@ class ReferenceMotion:
 
     def save(self, path: Path | str) -> Path:
         """Write atomically (temporary file in the same folder, then rename)."""
-        path = Path(path)
-        meta = dict(self.metadata, format_version=FORMAT_VERSION)
-        with atomic_output(path, suffix=".npz") as tmp:
-            np.savez_compressed(
-                tmp, states=self.states, actions=self.actions, qpos=self.qpos, qvel=self.qvel,
-                metadata=np.array(json.dumps(meta, sort_keys=True)),
-            )  # fmt: skip
-        return path
+        arrays = {
+            "states": self.states,
+            "actions": self.actions,
+            "qpos": self.qpos,
+            "qvel": self.qvel,
+        }
+        return write_reference_file(path, arrays, self.metadata, FORMAT_VERSION)
+
+
+def write_reference_file(path: Path | str, arrays: dict, metadata: dict, version: int) -> Path:
+    """Write a reference ``.npz`` atomically: ``arrays`` and the JSON ``metadata`` stamped with
+    its format ``version`` (the file :func:`read_reference_file` reads)."""
+    path = Path(path)
+    meta = dict(metadata, format_version=version)
+    with atomic_output(path, suffix=".npz") as tmp:
+        np.savez_compressed(tmp, **arrays, metadata=np.array(json.dumps(meta, sort_keys=True)))
+    return path
 
 
 def load_reference(
