@@ -182,3 +182,24 @@ def test_bad_values_in_a_config_file_exit_2_before_training(text, message, tmp_p
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("lorm: error:") and message in err[-1], err[-1]
     assert not (tmp_path / "run").exists()
+
+
+def test_video_name_must_be_mp4_before_any_rollout(tiny_policy, tmp_path, capsys):
+    assert main(["eval", str(tiny_policy), "--video", str(tmp_path / "v.gif")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--video" in err and ".mp4" in err
+    assert not (tmp_path / "v.gif").exists()
+
+
+def test_a_closed_pipe_is_not_a_traceback(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([sys.executable, "-m", "lorm.cli", "policies", "--json"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc.stdout.close()  # the reader is gone before lorm writes (as `| head` after its lines)
+    _, err = proc.communicate(timeout=120)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert proc.returncode == 0

@@ -301,6 +301,14 @@ def _robot_changes(args) -> dict:
     return {"randomization": RandomizationConfig(**terms)} if terms else {}
 
 
+def _check_outputs(args) -> None:
+    """Refuse output options that cannot be written, before the rollout runs."""
+    if getattr(args, "video", None) and Path(args.video).suffix.lower() != ".mp4":
+        raise CliError(
+            f"--video {args.video!r}: lorm writes H.264 MP4 videos; give a file name ending in .mp4"
+        )
+
+
 def evaluate_policy_cli(args):
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import evaluation_config, run_episode
@@ -322,6 +330,7 @@ def evaluate_policy_cli(args):
 
 
 def cmd_eval(args) -> None:
+    _check_outputs(args)
     rollout, metrics, env_cfg = evaluate_policy_cli(args)
     _print_json(metrics) if args.json else print(_metrics_text(metrics))
     if not (args.plots or args.video):
@@ -654,6 +663,11 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingInterrupted as exc:
         print(f"lorm: interrupted: {exc}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `lorm eval ... --json | head`: the reader left, not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     return 0
 
 
