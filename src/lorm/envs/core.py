@@ -23,7 +23,7 @@ from lorm.robot.constants import (
     NUM_PHASES,
 )
 from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
-from lorm.robot.state import robot_state
+from lorm.robot.state import robot_state, wrap_angle
 from lorm.symmetry import COMMAND_MIRROR_SIGN, STATE_DIM, STATE_LAYOUT, mirror_state
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
@@ -38,8 +38,16 @@ def observation_size(config: LormConfig) -> int:
     return OBS_DIM + (COMMAND_DIM if config.task == "command" else 0)
 
 
-def wrap(angle):
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+def reference_observation_table(states: np.ndarray, symmetric: bool, mirror: str) -> np.ndarray:
+    """(..., 18, 35) reference states -> (..., 18, 36) reference-state-and-phase part of the
+    observation at each phase; with state-action symmetry, phases 9-17 are mirrored and fed as
+    phase - 9 (Fig. 6)."""
+    table = np.array(states, dtype=np.float64)
+    phase_obs = np.broadcast_to(np.arange(NUM_PHASES, dtype=np.float64), table.shape[:-1]).copy()
+    if symmetric:
+        table[..., HALF_PHASES:, :] = mirror_state(table[..., HALF_PHASES:, :], mirror)
+        phase_obs[..., HALF_PHASES:] -= HALF_PHASES
+    return np.concatenate([table, phase_obs[..., None]], axis=-1)
 
 
 # name -> slice of the 71-D observation (documented in LormEnv, tested against the real obs).
@@ -203,13 +211,9 @@ class LormBatch:
             ref["states"][..., _YAW] = 0.0
         self.ref_states[ids], self.ref_actions[ids] = ref["states"], ref["actions"]
         self.ref_qpos[ids], self.ref_qvel[ids] = ref["qpos"], ref["qvel"]
-        table = ref["states"].copy()
-        phase_obs = np.broadcast_to(np.arange(NUM_PHASES, dtype=np.float64), (len(ids), NUM_PHASES))
-        phase_obs = phase_obs.copy()
-        if self.symmetric_policy:
-            table[:, HALF_PHASES:] = mirror_state(table[:, HALF_PHASES:], self.config.mirror)
-            phase_obs[:, HALF_PHASES:] -= HALF_PHASES
-        self.ref_obs[ids] = np.concatenate([table, phase_obs[..., None]], axis=2)
+        self.ref_obs[ids] = reference_observation_table(
+            ref["states"], self.symmetric_policy, self.config.mirror
+        )
 
     def _update_commands(self) -> None:
         """After a step: redraw due commands, follow the schedule."""
@@ -235,7 +239,7 @@ class LormBatch:
     def _measure_velocity(self, prev_xy: np.ndarray, ok: np.ndarray) -> np.ndarray:
         """After a step: body velocity estimates; returns the forward step [m] in the heading frame."""
         yaw = self.state[:, _YAW] + self.heading_cmd  # the robot's own heading
-        self.yaw_unwrapped += wrap(yaw - wrap(self.yaw_unwrapped))
+        self.yaw_unwrapped += wrap_angle(yaw - wrap_angle(self.yaw_unwrapped))
         c, s = np.cos(yaw), np.sin(yaw)
         d = self.qpos[:, 0:2] - prev_xy
         forward = np.where(ok, c * d[:, 0] + s * d[:, 1], 0.0)
@@ -312,20 +316,14 @@ class LormBatch:
             self.subtree_com[ids, self.index.torso], ground,
         )  # fmt: skip
         if self.commanded:  # yaw from the commanded heading
-            state[:, _YAW] = wrap(state[:, _YAW] - self.heading_cmd[ids])
+            state[:, _YAW] = wrap_angle(state[:, _YAW] - self.heading_cmd[ids])
         return state
 
     def _reference_observations(self) -> np.ndarray:
-        """(18, 36) reference-state-and-phase part of the observation at each phase; with
-        state-action symmetry, phases 9-17 are mirrored and fed as phase - 9 (Fig. 6)."""
-        phases = np.arange(NUM_PHASES)
-        ref_state = self.reference.states.copy()
-        phase_obs = phases.astype(np.float64)
-        if self.symmetric_policy:
-            second = phases >= HALF_PHASES
-            ref_state[second] = mirror_state(ref_state[second], self.config.mirror)
-            phase_obs[second] -= HALF_PHASES
-        return np.concatenate([ref_state, phase_obs[:, None]], axis=1)
+        """(18, 36) reference-state-and-phase part of the observation at each phase."""
+        return reference_observation_table(
+            self.reference.states, self.symmetric_policy, self.config.mirror
+        )
 
     def observe(self, ids: np.ndarray | slice) -> np.ndarray:
         """71-D observations (74-D with the command of task "command"); with state-action
@@ -431,7 +429,7 @@ class LormBatch:
         self.phase = (self.phase + 1) % NUM_PHASES
         ok = ~diverged
         if self.commanded:  # the commanded heading turns during the step
-            self.heading_cmd = wrap(self.heading_cmd + self.command[:, 2] * CONTROL_DT)
+            self.heading_cmd = wrap_angle(self.heading_cmd + self.command[:, 2] * CONTROL_DT)
         if np.any(diverged):
             self.qpos[diverged] = np.nan_to_num(self.qpos[diverged])
             self.state[ok] = self._robot_state(np.flatnonzero(ok))

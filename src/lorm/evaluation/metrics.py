@@ -58,6 +58,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from lorm.evaluation.rollout import Rollout
+from lorm.robot.state import wrap_angle  # noqa: F401  (part of this module's API)
 
 METRIC_KEYS: tuple[str, ...] = (
     "steps",
@@ -90,11 +91,6 @@ MIN_FORWARD_M = 1e-6
 
 # Keys that are identifiers, not quantities: never averaged by :func:`aggregate`.
 _NON_NUMERIC_KEYS = ("terrain", "seed")
-
-
-def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
-    """Wrap angles (rad) to [-pi, pi)."""
-    return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def start_frame_positions(rollout: Rollout) -> np.ndarray:

@@ -33,7 +33,13 @@ import numpy as np
 
 from lorm.gait import GaitParams
 from lorm.robot.constants import CONTROL_DT, DEG, HALF_PHASES, NUM_PHASES
-from lorm.symmetry import STATE_LAYOUT, mirror_free_joint, mirror_joints, mirror_state
+from lorm.symmetry import (
+    STATE_LAYOUT,
+    mirror_command,
+    mirror_free_joint,
+    mirror_joints,
+    mirror_state,
+)
 
 FORMAT_VERSION = 1
 PACKAGE_GRID = Path(__file__).resolve().parent.parent / "data" / "reference_grid_webots.npz"
@@ -111,7 +117,7 @@ class CommandedReference:
         }
         if symmetrized:
             h = HALF_PHASES
-            mirrored = engine * np.array([1.0, -1.0, -1.0])
+            mirrored = mirror_command(engine)  # x, y, a mirror like v_x, v_y, ω_z
             m = {k: self._interp(getattr(self, k), mirrored)[:, :h] for k in out}
             jq = np.array(self.metadata["joint_qpos"])
             jv = np.array(self.metadata["joint_qvel"])

@@ -24,7 +24,7 @@ from lorm.robot.model import (
     pose_on_ground,
     robot_checksum,
 )
-from lorm.robot.state import quat_to_euler, robot_state
+from lorm.robot.state import quat_to_euler, robot_state, wrap_angle
 from lorm.terrain import TerrainConfig
 
 ENGINE_TICK = 0.008  # [s] FACTS §4a TIME_UNIT
@@ -183,7 +183,7 @@ def record_reference(
     period = NUM_PHASES * CONTROL_DT
     dx, dy = walker.data.qpos[0:2] - start_xy
     c, s_ = np.cos(yaw0), np.sin(yaw0)
-    dyaw = (quat_to_euler(walker.data.qpos[3:7])[2] - yaw0 + np.pi) % (2 * np.pi) - np.pi
+    dyaw = wrap_angle(quat_to_euler(walker.data.qpos[3:7])[2] - yaw0)
     velocity = [(c * dx + s_ * dy) / period, (-s_ * dx + c * dy) / period, dyaw / period]
     metadata = {
         "engine_params": dataclasses.asdict(params),

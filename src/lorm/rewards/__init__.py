@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lorm.robot.constants import CONTROL_DT, CONTROLLED_INDEX, CONTROLLED_JOINTS
+from lorm.robot.state import wrap_angle
 from lorm.symmetry import STATE_LAYOUT
 
 _JOINTS = STATE_LAYOUT["joint_pos"]
@@ -59,7 +60,7 @@ def imitation_terms(state: np.ndarray, ref_state: np.ndarray, shoulder_w: float,
     r_joints = np.exp(-_row_sum(joint_weights(shoulder_w, leg_w) * (q_ref - q) ** 2))
     r_com = np.exp(-_row_sum((ref_state[:, _COM] - state[:, _COM]) ** 2))
     d_euler = ref_state[:, _EULER] - state[:, _EULER]
-    d_euler = (d_euler + np.pi) % (2 * np.pi) - np.pi  # angles differ by the short way round
+    d_euler = wrap_angle(d_euler)  # angles differ by the short way round
     r_euler = np.exp(-_row_sum(d_euler**2))
     return r_joints, r_com, r_euler
 

@@ -30,6 +30,11 @@ def quat_to_euler(quat: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+def wrap_angle(angle_rad: np.ndarray | float) -> np.ndarray:
+    """Wrap angles (rad) to [-pi, pi)."""
+    return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+
+
 def to_heading_frame(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Rotate world (..., 3) vectors by -yaw about z, given c = cos(yaw) and s = sin(yaw)."""
     out = np.empty_like(vec)
