@@ -138,11 +138,12 @@ def reference_files(cfg: LormConfig) -> list[Path]:
     return files
 
 
-def _progress_at(run_dir: Path, steps: int) -> tuple[float | None, int]:
+def _wall_at(run_dir: Path, steps: int) -> float | None:
+    """Training wall-clock [s] of the run when it reached ``steps`` (its learning curve)."""
     from lorm.training.train import read_progress
 
     rows = [r for r in read_progress(run_dir) if r["steps"] <= steps]
-    return (rows[-1]["wall_s"] if rows else None), steps
+    return rows[-1]["wall_s"] if rows else None
 
 
 def regenerate_command(run_config: dict) -> str:
@@ -261,7 +262,6 @@ def export_run(
                 log(f"checkpoint {s}: {rule} score {scores[s]:.4f} on seeds {list(seeds)}")
         chosen = max(pool, key=lambda s: (scores[s], s))
     meta = checkpoint_metadata(ckpts[chosen], run_config, chosen)
-    wall, samples = _progress_at(run_dir, chosen)
     meta["provenance"] = {
         "train_command": run_config.get("command"),
         "train_git": run_config.get("git"),
@@ -270,8 +270,8 @@ def export_run(
         **git_state(),
         "robot_checksum": _robot_checksum(env_cfg),
         "reference_sha256": {p.name: _sha256(p) for p in reference_files(env_cfg)},
-        "train_wall_s": wall,
-        "train_samples": samples,
+        "train_wall_s": _wall_at(run_dir, chosen),
+        "train_samples": chosen,
         "versions": run_config.get("versions"),
     }
     meta["selection"] = {
@@ -282,10 +282,7 @@ def export_run(
         "chosen_steps": chosen,
     }
     meta["description"] = describe(env_cfg, chosen)
-    out = write_policy_files(ckpts[chosen] / "model.zip", out, meta)
-    from lorm.policies import load_policy
-
-    meta["regression"] = regression_record(load_policy(out))
+    meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]))
     return write_policy_files(ckpts[chosen] / "model.zip", out, meta)
 
 
