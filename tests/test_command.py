@@ -216,6 +216,45 @@ def test_tent_kernel_has_a_constant_slope_up_to_the_command():
     assert g[4] == 1.0 and g[0] < 1e-10  # Eq. 21's form: no slope far from the command
 
 
+def test_tent_width_fraction_and_floor():
+    c = CommandConfig(vx_kernel="tent", vx_tent_frac=0.5, vx_tent_min=0.1, vx_tent_floor=-1.0)
+    v = np.array([0.6, 0.45, 0.3, 0.0, 1.2])
+    cmd = np.tile([0.6, 0.0, 0.0], (len(v), 1))
+    r_vx = command_velocity_terms(v * CONTROL_DT, 0 * v, 0 * v, cmd, c)[0]
+    # half-width 0.3 m/s: the slope goes on below zero down to the floor
+    np.testing.assert_allclose(r_vx, [1.0, 0.5, 0.0, -1.0, -1.0], atol=1e-12)
+    small = command_velocity_terms(np.array([0.2 * CONTROL_DT]), np.zeros(1), np.zeros(1),
+                                   np.array([[0.1, 0, 0]]), c)[0]  # fmt: skip
+    assert small[0] == pytest.approx(0.0)  # half-width at least vx_tent_min = 0.1
+
+
+@pytest.mark.parametrize(
+    "changes", [{"vx_window": "mean"}, {"vx_tent_floor": -2.0}, {"vx_tent_floor": "low"},
+                {"vx_tent_frac": 0.0}],  # fmt: skip
+)
+def test_bad_vx_options_are_refused(changes):
+    with pytest.raises(ValueError, match=next(iter(changes))):
+        CommandConfig(**changes)
+
+
+def test_cycle_window_rewards_the_cycle_mean_forward_speed():
+    """vx_window="cycle": r_vx is the tent of the forward speed over the last cycle, measured the
+    same way as the evaluation's (torso displacement over 18 steps in the heading frame)."""
+    cmd = CommandConfig(fixed=(0.2, 0.0, 0.0), vx_window="cycle", vx_tent_floor=-1.0)
+    sim = LormBatch(_cmd(seed=0, command=cmd), num_envs=1)
+    sim.reset()
+    xy = [sim.qpos[0, 0:2].copy()]
+    for _ in range(2 * NUM_PHASES):
+        _, _, term, _, info = sim.step(np.zeros((1, 12)))
+        xy.append(sim.qpos[0, 0:2].copy())
+    assert not term[0]
+    d = xy[-1] - xy[-1 - NUM_PHASES]
+    yaw = sim.state[0, STATE_LAYOUT["euler"].start + 2] + sim.heading_cmd[0]
+    v = (np.cos(yaw) * d[0] + np.sin(yaw) * d[1]) / (NUM_PHASES * CONTROL_DT)
+    expected = max(-1.0, 1 - abs(v - 0.2) / 0.2)
+    assert info["reward_r_vx"][0] == pytest.approx(expected, abs=1e-9)
+
+
 def _run(cfg: LormConfig, n: int, steps: int = 60):
     sim = LormBatch(cfg, num_envs=n, nthread=2)
     sim.seed(np.arange(n), [10 + i for i in range(n)])

@@ -98,8 +98,12 @@ class CommandConfig:
     forward step in its heading frame over one control step dt, v̄_y and ω̄_z averaged over the last
     gait cycle (the body sways sideways and yaws within a cycle). ``vx_kernel="tent"`` (default):
     r_vx = max(0, 1 - |dx - v_x dt| / (max(|v_x|, vx_tent_min) dt)), a constant slope toward the
-    command like Eq. 20's; ``"gauss"``: r_vx = exp(-vx_scale (dx - v_x dt)²), Eq. 21's form, whose
-    slope vanishes far from the command (it learned too slowly, docs/RESULTS.md).
+    command like Eq. 20's (the half-width is max(vx_tent_frac |v_x|, vx_tent_min) dt; with
+    ``vx_tent_floor`` < 0 the tent goes on down to that value instead of stopping at 0); ``"gauss"``:
+    r_vx = exp(-vx_scale (dx - v_x dt)²), Eq. 21's form, whose slope vanishes far from the command
+    (it learned too slowly, docs/RESULTS.md). ``vx_window="cycle"`` replaces dx by the forward
+    speed averaged over the last gait cycle times dt (like v̄_y): the step's own dx swings with the
+    gait's phase, the cycle mean is the speed the command asks for.
     """
 
     vx_range: tuple[float, float] = (0.0, 0.6)  # [m/s]
@@ -115,6 +119,9 @@ class CommandConfig:
     reference: str = "grid"  # "grid": the engine's cycle for the command; "fixed": the paper's one
     vx_kernel: str = "tent"  # "tent" or "gauss"
     vx_tent_min: float = 0.15  # [m/s] the tent's least half-width
+    vx_tent_frac: float = 1.0  # the tent's half-width as a fraction of |v_x| (at least vx_tent_min)
+    vx_tent_floor: float = 0.0  # the tent's least value; -1 keeps its slope out to 2 half-widths
+    vx_window: str = "step"  # "step": dx of the control step; "cycle": mean over the last cycle
     vx_scale: float = 1e5  # [1/m²] Eq. 21's 1e5 (kernel "gauss")
     vy_sigma: float = 0.05  # [m/s]
     wz_sigma: float = 0.15  # [rad/s]
@@ -161,9 +168,14 @@ class CommandConfig:
             )
         if self.vx_kernel not in ("tent", "gauss"):
             raise ValueError(f"command.vx_kernel must be tent or gauss; got {self.vx_kernel!r}")
-        for name in ("vx_scale", "vx_tent_min", "vy_sigma", "wz_sigma"):
+        if self.vx_window not in ("step", "cycle"):
+            raise ValueError(f"command.vx_window must be step or cycle; got {self.vx_window!r}")
+        for name in ("vx_scale", "vx_tent_min", "vx_tent_frac", "vy_sigma", "wz_sigma"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"command.{name} must be > 0; got {getattr(self, name)!r}")
+        floor = self.vx_tent_floor
+        if not (isinstance(floor, int | float) and -1.0 <= floor <= 0.0):
+            raise ValueError(f"command.vx_tent_floor must be in [-1, 0]; got {self.vx_tent_floor!r}")
         for name in ("vx_weight", "vy_weight", "wz_weight"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"command.{name} must be >= 0; got {getattr(self, name)!r}")

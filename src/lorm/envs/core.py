@@ -163,6 +163,7 @@ class LormBatch:
         self.hist_yaw = np.zeros((n, NUM_PHASES))  # unwrapped yaw of the last cycle
         self.yaw_unwrapped = np.zeros(n)
         self.body_vel = np.zeros((n, 3))  # forward step / dt, cycle-mean v_y, cycle-mean ω_z
+        self.cycle_vx = np.zeros(n)  # [m/s] cycle-mean forward speed in the heading frame
         self.ref_states = np.zeros((n, NUM_PHASES, STATE_DIM))
         self.ref_actions = np.zeros((n, NUM_PHASES, self.model.nu))
         self.ref_qpos = np.zeros((n, NUM_PHASES, self.model.nq))
@@ -235,6 +236,7 @@ class LormBatch:
         self.hist_xy[ids] = self.qpos[ids, None, 0:2]
         self.hist_yaw[ids] = yaw[:, None]
         self.body_vel[ids] = 0.0
+        self.cycle_vx[ids] = 0.0
 
     def _measure_velocity(self, prev_xy: np.ndarray, ok: np.ndarray) -> np.ndarray:
         """After a step: body velocity estimates; returns the forward step [m] in the heading frame."""
@@ -251,6 +253,7 @@ class LormBatch:
         self.body_vel[:, 0] = forward / CONTROL_DT
         self.body_vel[:, 1] = (-s * dc[:, 0] + c * dc[:, 1]) / window
         self.body_vel[:, 2] = (self.yaw_unwrapped - old_yaw) / window
+        self.cycle_vx = (c * dc[:, 0] + s * dc[:, 1]) / window
         self.hist_xy[rows, slot] = self.qpos[:, 0:2]
         self.hist_yaw[rows, slot] = self.yaw_unwrapped
         return forward
@@ -442,8 +445,9 @@ class LormBatch:
             rows = np.arange(self.num_envs)
             ref_state = self.ref_states[rows, self.phase]
             c = self.config.command
+            vx_measure = forward_step if c.vx_window == "step" else self.cycle_vx * CONTROL_DT
             r_vx, r_vy, r_wz = command_velocity_terms(
-                forward_step, self.body_vel[:, 1], self.body_vel[:, 2], self.command, c
+                vx_measure, self.body_vel[:, 1], self.body_vel[:, 2], self.command, c
             )
             velocity = c.vx_weight * r_vx + c.vy_weight * r_vy + c.wz_weight * r_wz
             extra = {

@@ -11,7 +11,8 @@
     heading_penalty = -1 if |yaw| > 20 deg else 0                   Eq. 22 (the paper's y-up "pitch")
     r_velocity = w_x r_vx                                        task "command" (ours, Eq. 21's form
                  r_vx = exp(-vx_scale (dx - v_x dt)^2) ("gauss")  or, with a constant slope like
-                 r_vx = max(0, 1 - |dx - v_x dt| / (max(|v_x|, m) dt)) ("tent", Eq. 20's slope)
+                 r_vx = max(b, 1 - |dx - v_x dt| / (max(f |v_x|, m) dt)) ("tent", Eq. 20's slope;
+                 dx optionally the cycle-mean forward speed × dt)
                  + w_y exp(-((vy - v_y) / s_y)^2)                per axis; dx the forward step in the
                  + w_z exp(-((wz - w_z) / s_z)^2)                heading frame, vy and wz averaged
                                                                  over the last gait cycle); yaw of
@@ -83,11 +84,14 @@ def heading_penalty(yaw: np.ndarray, band_deg: float, magnitude: float = 1.0) ->
 def command_velocity_terms(
     forward_step: np.ndarray, vy: np.ndarray, wz: np.ndarray, command: np.ndarray, cfg
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Task "command": (r_vx, r_vy, r_wz) for the forward step dx [m] in the heading frame, the
-    cycle-averaged sideways speed vy [m/s] and turn rate wz [rad/s], against (N, 3) commands."""
+    """Task "command": (r_vx, r_vy, r_wz) for the forward step dx [m] in the heading frame (or, with
+    ``vx_window="cycle"``, the cycle-mean forward speed × dt), the cycle-averaged sideways speed vy
+    [m/s] and turn rate wz [rad/s], against (N, 3) commands."""
     if cfg.vx_kernel == "tent":  # Eq. 20's constant slope, peaked at the command
-        width = np.maximum(np.abs(command[:, 0]), cfg.vx_tent_min) * CONTROL_DT
-        r_vx = np.maximum(0.0, 1.0 - np.abs(forward_step - command[:, 0] * CONTROL_DT) / width)
+        width = np.maximum(cfg.vx_tent_frac * np.abs(command[:, 0]), cfg.vx_tent_min) * CONTROL_DT
+        r_vx = np.maximum(
+            cfg.vx_tent_floor, 1.0 - np.abs(forward_step - command[:, 0] * CONTROL_DT) / width
+        )
     else:  # Eq. 21's form
         r_vx = np.exp(-cfg.vx_scale * (forward_step - command[:, 0] * CONTROL_DT) ** 2)
     r_vy = np.exp(-(((vy - command[:, 1]) / cfg.vy_sigma) ** 2))
