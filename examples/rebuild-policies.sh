@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Rebuild every shipped policy from its config: train, then export the checkpoint that the policy's
+# selection rule picks on the selection seeds 100-102 (lorm.export); report them on other seeds.
+#   examples/rebuild-policies.sh [NAME ...]      (default: all six; about 2 h on 2 cores)
+# Runs go to runs/NAME (an existing run is continued with --resume, never overwritten).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+declare -A RULE=(
+  [fast-plain]=speed [track-0.156]=tracking [track-0.313]=tracking
+  [track-push]=tracking [track-slopes]=tracking [walk]=command-tracking
+)
+names=("$@")
+[ ${#names[@]} -eq 0 ] && names=(fast-plain track-0.156 track-0.313 track-push track-slopes walk)
+for name in "${names[@]}"; do
+  rule=${RULE[$name]:-}
+  if [ -z "$rule" ]; then
+    echo "rebuild-policies.sh: unknown policy '$name'; valid: ${!RULE[*]}" >&2
+    exit 2
+  fi
+done
+for name in "${names[@]}"; do
+  if [ -f "runs/$name/config.json" ]; then
+    lorm train --out "runs/$name" --resume
+  else
+    lorm train --config "examples/$name.toml" --out "runs/$name"
+  fi
+  lorm export "runs/$name" --best "${RULE[$name]}" --out "src/lorm/data/policies/$name.zip"
+done
