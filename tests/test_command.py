@@ -229,8 +229,13 @@ def test_tent_width_fraction_and_floor():
 
 
 @pytest.mark.parametrize(
-    "changes", [{"vx_window": "mean"}, {"vx_tent_floor": -2.0}, {"vx_tent_floor": "low"},
-                {"vx_tent_frac": 0.0}],  # fmt: skip
+    "changes",
+    [
+        {"vx_window": "mean"},
+        {"vx_tent_floor": -2.0},
+        {"vx_tent_floor": "low"},
+        {"vx_tent_frac": 0.0},
+    ],  # fmt: skip
 )
 def test_bad_vx_options_are_refused(changes):
     with pytest.raises(ValueError, match=next(iter(changes))):

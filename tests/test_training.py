@@ -56,6 +56,20 @@ def test_short_training_improves_return(trained_run):
     assert last > first + 20.0, f"deterministic returns along training: {returns}"
 
 
+def test_the_checkpoint_at_the_total_is_the_final_policy(trained_run):
+    """No interval checkpoint at the total before the last update: the eval hook's checkpoint at
+    61,440 steps (a rollout boundary and a checkpoint multiple) holds the final parameters."""
+    run, policy, returns = trained_run
+    assert max(returns) == 61440
+
+    def params(path):
+        with zipfile.ZipFile(path) as z:
+            name = next(n for n in z.namelist() if n.endswith("policy.pth"))
+            return z.read(name)
+
+    assert params(run / "eval-61440.zip") == params(policy)
+
+
 def test_run_folder_is_complete(trained_run):
     run, policy, _ = trained_run
     config = json.loads((run / "config.json").read_text())

@@ -175,7 +175,9 @@ class CommandConfig:
                 raise ValueError(f"command.{name} must be > 0; got {getattr(self, name)!r}")
         floor = self.vx_tent_floor
         if not (isinstance(floor, int | float) and -1.0 <= floor <= 0.0):
-            raise ValueError(f"command.vx_tent_floor must be in [-1, 0]; got {self.vx_tent_floor!r}")
+            raise ValueError(
+                f"command.vx_tent_floor must be in [-1, 0]; got {self.vx_tent_floor!r}"
+            )
         for name in ("vx_weight", "vy_weight", "wz_weight"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"command.{name} must be >= 0; got {getattr(self, name)!r}")

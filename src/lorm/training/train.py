@@ -307,21 +307,28 @@ class ProgressCallback(BaseCallback):
         if self.stop_signal is not None:
             _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
             return False
-        if self.num_timesteps >= self.next_ckpt:
+        # An interval checkpoint at or past the total would be written before the last PPO update
+        # of its rollout: a run killed after it would "resume" to done without that update. The
+        # checkpoint at the total is the final one, written after the update (train()).
+        if self.next_ckpt <= self.num_timesteps < self.cfg.total_steps:
             _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
             while self.next_ckpt <= self.num_timesteps:
                 self.next_ckpt = (self.next_ckpt // self.cfg.checkpoint_every + 1) * (
                     self.cfg.checkpoint_every
                 )
-            if self.eval_hook is not None:
-                start = time.perf_counter()
-                keep_going = self.eval_hook(self.run_dir, self.num_timesteps)
-                spent = time.perf_counter() - start
-                self.timing["eval"] += spent
-                self._mark += spent  # evaluation is neither rollout nor update time
-                if keep_going is False:
-                    return False
+            return self.run_eval_hook()
         return True
+
+    def run_eval_hook(self) -> bool:
+        """The eval hook on the checkpoint just written; False if it asks training to stop."""
+        if self.eval_hook is None:
+            return True
+        start = time.perf_counter()
+        keep_going = self.eval_hook(self.run_dir, self.num_timesteps)
+        spent = time.perf_counter() - start
+        self.timing["eval"] += spent
+        self._mark += spent  # evaluation is neither rollout nor update time
+        return keep_going is not False
 
     def _on_rollout_end(self) -> None:
         import torch
@@ -505,6 +512,8 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
                 f"checkpoint saved; continue with: lorm train --out {run_dir} --resume"
             )
         _save_checkpoint(run_dir, model, venv, model.num_timesteps)
+        if model.num_timesteps >= cfg.total_steps:  # the final checkpoint, after the last update
+            callback.run_eval_hook()
         if stats is not None:
             stats.update(callback.timing, env_step=venv.unwrapped.step_seconds)
             stats["steps"] = model.num_timesteps - start_steps
