@@ -216,6 +216,18 @@ class LormBatch:
             ref["states"], self.symmetric_policy, self.config.mirror
         )
 
+    def set_command(self, ids: np.ndarray, command) -> None:
+        """Hold ``command`` (v_x, v_y, ω_z) in simulations ``ids`` from the next step on, with its
+        reference cycle, as a schedule's row does (a live viewer's command). With a config that
+        draws or schedules commands, the next draw or row replaces it."""
+        if not self.commanded:
+            raise ValueError(
+                f"set_command needs task command; this batch is task {self.config.task}"
+            )
+        ids = np.asarray(ids, dtype=np.int64)
+        self.command[ids] = np.asarray(command, dtype=np.float64)
+        self._set_reference(ids)
+
     def _update_commands(self) -> None:
         """After a step: redraw due commands, follow the schedule."""
         c = self.config.command
