@@ -1,4 +1,4 @@
-"""The ``lorm`` command line: info, render-pose, reference, train, eval, policies, demo."""
+"""The ``lorm`` command line: info, render-pose, reference, train, eval, view, policies, demo."""
 
 from __future__ import annotations
 
@@ -267,7 +267,8 @@ def _command_changes(args, trained) -> dict:
     """Eval config changes of the command options (task "command" only)."""
     from lorm.evaluation.runner import DEFAULT_EVAL_COMMAND
 
-    given = args.command is not None or args.command_schedule is not None
+    schedule = getattr(args, "command_schedule", None)
+    given = args.command is not None or schedule is not None
     if trained.task != "command":
         if given:
             raise CliError(
@@ -275,10 +276,10 @@ def _command_changes(args, trained) -> dict:
                 f"{args.policy!r} was trained for task {trained.task}"
             )
         return {}
-    if args.command is not None and args.command_schedule is not None:
+    if args.command is not None and schedule is not None:
         raise CliError("give --command or --command-schedule, not both")
-    if args.command_schedule is not None:
-        rows = read_command_schedule(args.command_schedule)
+    if schedule is not None:
+        rows = read_command_schedule(schedule)
         cmd = dataclasses.replace(trained.command, fixed=None, schedule=rows)
     else:
         values = tuple(args.command) if args.command is not None else DEFAULT_EVAL_COMMAND
@@ -307,20 +308,33 @@ def _check_outputs(args) -> None:
         raise CliError(
             f"--video {args.video!r}: lorm writes H.264 MP4 videos; give a file name ending in .mp4"
         )
+    if getattr(args, "save_rollout", None) and Path(args.save_rollout).suffix.lower() != ".npz":
+        raise CliError(
+            f"--save-rollout {args.save_rollout!r}: rollouts are .npz files (lorm.evaluation."
+            "Rollout); give a file name ending in .npz"
+        )
+
+
+def policy_eval_config(args, policy):
+    """The env config ``lorm eval`` (and ``lorm view``) run ``policy`` in: its evaluation config
+    (:func:`lorm.evaluation.runner.evaluation_config`) changed by the command line's options."""
+    from lorm.evaluation.runner import evaluation_config
+
+    trained = policy.env_config
+    base = evaluation_config(
+        trained, action_noise_std=getattr(args, "noise", None) or 0.0,
+        **_command_changes(args, trained), **_robot_changes(args),
+    )  # fmt: skip
+    return _env_config_from_args(args, base)
 
 
 def evaluate_policy_cli(args):
     from lorm.evaluation.metrics import compute_metrics
-    from lorm.evaluation.runner import evaluation_config, run_episode
+    from lorm.evaluation.runner import run_episode
     from lorm.policies import load_policy
 
     policy = load_policy(args.policy)
-    trained = policy.env_config
-    base = evaluation_config(
-        trained, action_noise_std=args.noise or 0.0, **_command_changes(args, trained),
-        **_robot_changes(args),
-    )  # fmt: skip
-    env_cfg = _env_config_from_args(args, base)
+    env_cfg = policy_eval_config(args, policy)
     rollout, summary = run_episode(
         policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name
     )
@@ -333,6 +347,9 @@ def cmd_eval(args) -> None:
     _check_outputs(args)
     rollout, metrics, env_cfg = evaluate_policy_cli(args)
     _print_json(metrics) if args.json else print(_metrics_text(metrics))
+    if args.save_rollout:
+        rollout.save(args.save_rollout)
+        print(f"wrote {args.save_rollout}", file=sys.stderr)
     if not (args.plots or args.video):
         return
     from lorm.robot.model import build_model
@@ -348,6 +365,66 @@ def cmd_eval(args) -> None:
 
         write_video(model, rollout.qpos, Path(args.video), fps=1 / rollout.control_dt)
         print(f"wrote {args.video}", file=sys.stderr)
+
+
+def _check_listen(host: str, port: int) -> None:
+    """Refuse a --host or --port the viewer could not listen on, before anything is loaded."""
+    import socket
+
+    if not 0 <= port <= 65535:
+        raise CliError(f"--port {port}: must be 0 (the first free port from 8080) or 1-65535")
+    if port == 0:
+        return
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise CliError(f"--host {host!r}: not an address of this machine ({exc})") from None
+    family, _, _, _, address = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(address)
+        except OSError as exc:
+            raise CliError(
+                f"--port {port} --host {host}: cannot listen there: {exc.strerror}"
+            ) from None
+
+
+def cmd_view(args) -> None:
+    """``lorm view``: a policy walking live (or a rollout replayed) in the browser."""
+    if (args.policy is None) == (args.rollout is None):
+        raise CliError("lorm view needs a POLICY or --rollout FILE.npz (one of them)")
+    if args.rollout is not None:
+        for flag, given in (("--reference", args.reference), ("--command", args.command)):
+            if given:
+                raise CliError(f"{flag} needs a POLICY; a rollout is a recorded episode")
+    _check_listen(args.host, args.port)
+    terrain = _terrain(args) if args.terrain is not None else None  # a bad terrain fails here
+    from lorm.viz.viewer import LiveViewer, PolicyScene, RolloutScene
+
+    if args.rollout is not None:
+        from lorm.evaluation.rollout import Rollout
+
+        rollout = Rollout.load(args.rollout)
+        scene = RolloutScene(rollout, terrain)
+        what = f"rollout {args.rollout} ({rollout.policy}, {rollout.steps} steps)"
+    else:
+        from lorm.policies import load_policy
+
+        policy = load_policy(args.policy)
+        env_cfg = policy_eval_config(args, policy)
+        scene = PolicyScene(policy, env_cfg, seed=args.seed, reference=args.reference)
+        what = f"policy {policy.name} on {env_cfg.terrain.name}"
+        if scene.commanded:
+            what += f", command {' '.join(f'{v:g}' for v in scene.command)}"
+    viewer = LiveViewer(scene, host=args.host, port=args.port, light=args.light)
+    url = viewer.start()
+    keys = "arrows: v_x / ω_z, A/D: v_y, space: stop, " if scene.commanded else ""
+    print(f"lorm view: {what} at {url} ({keys}R: restart; Ctrl-C to quit)", flush=True)
+    try:
+        viewer.wait()
+    except KeyboardInterrupt:
+        print("lorm view: stopped", file=sys.stderr)
 
 
 def cmd_policies(args) -> None:
@@ -578,7 +655,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.add_argument("--plots", help="folder for PNG plots")
     p.add_argument("--video", help="MP4 file")
+    p.add_argument(
+        "--save-rollout", metavar="FILE.npz",
+        help="write the episode (lorm.evaluation.Rollout) for `lorm view --rollout FILE.npz`",
+    )  # fmt: skip
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser(
+        "view",
+        help="watch a policy walk live in the browser (MuJoCo Studio's web viewer), or replay a "
+        "rollout",
+    )  # fmt: skip
+    p.add_argument(
+        "policy", nargs="?",
+        help="policy file, run folder, checkpoint, .onnx or shipped name (see `lorm policies`)",
+    )  # fmt: skip
+    p.add_argument("--rollout", metavar="FILE.npz", help="replay a recorded episode instead "
+                   "(lorm eval --save-rollout FILE.npz)")  # fmt: skip
+    p.add_argument(
+        "--terrain", help=f"terrain: {', '.join(TERRAINS)} (default: the policy's or rollout's)"
+    )
+    p.add_argument("--angle", type=float, default=0.1, help="slope angle [rad] (default 0.1)")
+    p.add_argument("--amplitude", type=float, default=0.02, help="uneven ground height [m]")
+    p.add_argument("--terrain-seed", type=int, default=0, help="uneven ground seed (default 0)")
+    p.add_argument(
+        "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
+        help="commanded policies: the starting v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left "
+        "+), changed live on the page; default 0.3 0 0",
+    )  # fmt: skip
+    p.add_argument(
+        "--reference", action="store_true",
+        help="the open-loop reference gait walks beside the policy (translucent robot)",
+    )  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="episode seed, as lorm eval's (default 0)")
+    p.add_argument(
+        "--port", type=int, default=0, help="HTTP port (default 0: the first free one from 8080)"
+    )
+    p.add_argument(
+        "--host", default="127.0.0.1",
+        help="interface to listen on (default 127.0.0.1; 0.0.0.0 for other machines: the viewer "
+        "has no authentication)",
+    )  # fmt: skip
+    p.add_argument(
+        "--light", action="store_true",
+        help="no shadows, reflections or post-processing (for browsers without a GPU)",
+    )  # fmt: skip
+    p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("policies", help="list shipped policies")
     p.add_argument("--json", action="store_true", help="with provenance and selection")
