@@ -373,9 +373,7 @@ def _check_listen(host: str, port: int) -> None:
 
     if not 0 <= port <= 65535:
         raise CliError(f"--port {port}: must be 0 (the first free port from 8080) or 1-65535")
-    if port == 0:
-        return
-    try:
+    try:  # port 0: only the host is checked (the viewer scans for a free port itself)
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
     except (socket.gaierror, UnicodeError) as exc:
         raise CliError(f"--host {host!r}: not an address of this machine ({exc})") from None
@@ -385,9 +383,8 @@ def _check_listen(host: str, port: int) -> None:
         try:
             s.bind(address)
         except OSError as exc:
-            raise CliError(
-                f"--port {port} --host {host}: cannot listen there: {exc.strerror}"
-            ) from None
+            where = f"--port {port} --host {host}" if port else f"--host {host}"
+            raise CliError(f"{where}: cannot listen there: {exc.strerror}") from None
 
 
 def cmd_view(args) -> None:
