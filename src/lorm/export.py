@@ -106,7 +106,8 @@ def load_checkpoint_policy(checkpoint: Path | str) -> Policy:
 
 
 def git_state() -> dict:
-    """Commit and dirty flag of the source tree lorm runs from (None outside a git checkout)."""
+    """Commit, dirty flag and the modified tracked files (up to 20) of the source tree lorm runs
+    from (None outside a git checkout)."""
     src = Path(__file__).resolve().parent
     try:
         commit = subprocess.run(
@@ -118,7 +119,12 @@ def git_state() -> dict:
             ["git", "status", "--porcelain", "--untracked-files=no"], cwd=src,
             capture_output=True, text=True, timeout=10,
         )  # fmt: skip
-        return {"commit": commit.stdout.strip(), "dirty": bool(status.stdout.strip())}
+        changed = [line[3:] for line in status.stdout.splitlines() if line.strip()]
+        return {
+            "commit": commit.stdout.strip(),
+            "dirty": bool(changed),
+            "dirty_files": changed[:20],
+        }
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
 
