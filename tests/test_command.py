@@ -437,3 +437,24 @@ def test_curriculum_grows_the_randomization_with_training_samples():
     assert not np.allclose(ratio, 1.0)
     sim.step(np.zeros((6, 12)))
     assert np.all(np.abs(sim.push[:, 0]) <= 5.0) and np.abs(sim.push).max() > 0
+
+
+def test_experiment_conditions_evaluate_a_commanded_policy_on_their_own_ground():
+    """The robustness conditions (experiments, bench/evaluate_policies.py) start from the one
+    evaluation rule: a held command, no randomization, the condition's terrain and pushes."""
+    from lorm.envs.config import PushConfig
+    from lorm.experiments.registry import ROBUSTNESS_CONDITIONS
+    from lorm.experiments.runner import condition_config
+    from lorm.terrain import TerrainConfig as Terrain
+
+    trained = _cmd(
+        randomization=RandomizationConfig(
+            friction=(0.5, 1.5), terrains=(Terrain("plain"), Terrain("uneven"))
+        ),
+        pushes=PushConfig(force_x=10.0, force_y=6.0),
+    )
+    for condition in ROBUSTNESS_CONDITIONS:
+        cfg = condition_config(trained, condition)
+        assert cfg.command.fixed == (0.3, 0.0, 0.0) and cfg.randomization == RandomizationConfig()
+        assert cfg.terrain == condition.env["terrain"] and cfg.pushes == condition.env["pushes"]
+        assert cfg.action_noise_std == 0.0

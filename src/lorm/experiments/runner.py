@@ -56,8 +56,12 @@ def variant_config(exp: Experiment, variant: Variant) -> LormConfig:
 
 
 def condition_config(trained: LormConfig, condition: Condition) -> LormConfig:
-    """Evaluation config: the trained one without training noise, with the condition's overrides."""
-    return dataclasses.replace(trained, **{"action_noise_std": 0.0, **condition.env})
+    """Evaluation config: the policy's default evaluation config
+    (:func:`lorm.evaluation.runner.evaluation_config`: no training noise, pushes or randomization,
+    a held command for task command) with the condition's overrides."""
+    from lorm.evaluation.runner import evaluation_config
+
+    return evaluation_config(trained, **condition.env)
 
 
 def evaluate_run(
