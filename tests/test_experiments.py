@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 from lorm.cli import main
@@ -151,3 +152,60 @@ def test_cli_runs_a_real_experiment_at_a_tiny_scale(tmp_path, capsys):
     table = ["experiment", "table", "fig9-rsi-fsi", "--out", str(tmp_path),
              "--total-steps", "1024", "--eval-seeds", "1", "--eval-steps", "20"]  # fmt: skip
     assert main(table) == 0 and "| FSI | 1 |" in capsys.readouterr().out
+
+
+def test_seeds_give_mean_std_per_seed_values_and_compute(tiny_experiment, tmp_path):
+    one = dataclasses.replace(tiny_experiment, variants=tiny_experiment.variants[:1])
+    EXPERIMENTS["tiny"] = one  # monkeypatched by the fixture: restored afterwards
+    kw = dict(eval_seeds=[1], eval_steps=20, train_overrides=TINY_TRAIN, quiet=True)
+    results = run_experiment("tiny", tmp_path, seeds=[0, 1], log=lambda _: None, **kw)
+    (row,) = results["rows"]
+    assert row["runs"] == 2 and row["seeds"] == [0, 1]
+    key = "mean_speed_mps@plain"
+    values = row["per_seed"][key]
+    assert len(values) == 2 and values[0] != values[1]  # two seeds, two policies
+    assert row[key] == pytest.approx(np.mean(values))
+    assert row["std"][key] == pytest.approx(np.std(values, ddof=1))
+    assert all(v in (0.0, 1.0) for v in row["per_seed"]["falls@pushed"])  # a count per run
+    assert set(row["per_seed"]) >= {"ep_rew_mean@training", "ep_len_mean@final"}
+    assert f"{row[key]:.3f} ± {row['std'][key]:.3f}" in results["markdown"]
+    compute = results["compute"]
+    assert compute["samples"] == 2 * 1024 and compute["backend"] == "local"
+    assert compute["train_wall_s"] > 0 and compute["eval_wall_s"] > 0
+    assert [(r["seed"], r["samples"]) for r in compute["runs"]] == [(0, 1024), (1, 1024)]
+    assert "Compute: 2 runs, 2,048 env samples" in results["markdown"]
+    assert (tmp_path / "tiny" / "curves.png").stat().st_size > 1000
+    with pytest.raises(ValueError, match="training seeds must differ"):
+        run_experiment("tiny", tmp_path, seeds=[0, 0], log=lambda _: None, **kw)
+
+
+def test_the_evaluation_cache_needs_the_same_policy_and_condition_settings(
+    tiny_experiment, tmp_path, monkeypatch
+):
+    from lorm.experiments.runner import evaluate_run
+
+    kw = dict(seeds=[0], eval_seeds=[1], eval_steps=20, train_overrides=TINY_TRAIN, quiet=True)
+    run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
+    rsi, fsi = tmp_path / "tiny" / "RSI" / "seed0", tmp_path / "tiny" / "FSI" / "seed0"
+    import lorm.evaluation.runner
+
+    real = lorm.evaluation.runner.run_episode
+    episodes = []
+    monkeypatch.setattr(
+        lorm.evaluation.runner, "run_episode", lambda *a, **k: episodes.append(1) or real(*a, **k)
+    )
+    first = evaluate_run(rsi, tiny_experiment, [1], 20)
+    assert episodes == []  # the same policy and settings: the cache
+    # The same labels, another setting of a condition: evaluated again.
+    harder = dataclasses.replace(
+        tiny_experiment, conditions=(Condition("plain", {"action_noise_std": 0.02}),) + tiny_experiment.conditions[1:]
+    )  # fmt: skip
+    evaluate_run(rsi, harder, [1], 20)
+    assert len(episodes) == 2  # both conditions, one seed each
+    # Another policy in the folder (retrained, replaced): evaluated again.
+    episodes.clear()
+    for name in ("policy.zip", "policy.json"):
+        (rsi / name).write_bytes((fsi / name).read_bytes())
+    again = evaluate_run(rsi, tiny_experiment, [1], 20)
+    assert len(episodes) == 2 and again["key"]["policy"] != first["key"]["policy"]
+    assert again["key"]["policy"]["steps"] == 1024

@@ -130,7 +130,12 @@ EXPERIMENTS: dict[str, Experiment] = {
                     {"symmetry": "reference+state-action", "mirror": "exact"},
                 ),
             ),
-            metrics=("mean_speed_mps", "distance_per_step_m", "relative_deviation"),
+            metrics=(
+                "mean_speed_mps",
+                "distance_per_step_m",
+                "relative_deviation",
+                "max_heading_deviation_deg",
+            ),
             curves=("ep_rew_mean", "forward_speed_mps"),
         ),
         Experiment(
@@ -207,7 +212,13 @@ EXPERIMENTS: dict[str, Experiment] = {
                 ),
             ),
             conditions=ROBUSTNESS_CONDITIONS,
-            metrics=("mean_speed_mps", "tracking_accuracy", "max_heading_deviation_deg", "falls"),
+            metrics=(
+                "mean_speed_mps",
+                "tracking_accuracy",
+                "max_lateral_deviation_m",
+                "max_heading_deviation_deg",
+                "falls",
+            ),
             total_steps=2_500_000,
         ),
     )

@@ -4,29 +4,44 @@ Layout of the output folder (``OUT/NAME/``)::
 
     VARIANT/seedS/            a training run folder (see lorm.training), resumed when it exists
     VARIANT/seedS/eval.json   metrics of every evaluation episode of its final policy
-    results.json, results.md  the table: every variant x condition, mean over runs and episodes
-    curves.png                the learning curves of every run
+    results.json, results.md  the table: every variant x condition, mean +- std over training seeds
+    curves.png                the learning curves: mean over training seeds, with a +-std band
 
 Every step is resumable: a killed experiment, run again with the same command, continues the
 unfinished training run from its last checkpoint and skips what is done. Files are written
 atomically. Training is deterministic for a given config and seed, so a run whose env and training
 configs equal those of a finished run of another experiment in the same ``OUT`` is copied from it
 instead of trained again (the default config appears in several experiments).
+
+Statistics (:func:`summarize`): a run's value of a metric is its mean over the evaluation episodes
+(``falls``: their count); a table cell is the mean of the runs' values over training seeds, with
+their sample standard deviation (none for one seed) and the per-seed values beside it in
+results.json. Learning curves are summarized the same way as ``CURVE@training`` columns: the
+curve's average over the run (the area under it divided by its length, a training-efficiency
+measure) and ``CURVE@final``, its last value.
+
+Backends: ``local`` runs the jobs one after the other in this process; ``ray`` sends each
+(variant, seed) job to a Ray cluster (:mod:`lorm.experiments.distributed`). Both produce the same
+folders and the same tables.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
+import math
 import re
 import shutil
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lorm.envs.config import LormConfig
+from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.experiments.registry import (
     EXPERIMENTS,
     TRAINING_DEFAULTS,
@@ -36,8 +51,12 @@ from lorm.experiments.registry import (
 )
 from lorm.utils import atomic_write_text, environment_versions
 
+if TYPE_CHECKING:
+    from lorm.training.presets import TrainConfig
+
 EVAL_SEEDS = (10, 11, 12)
 EVAL_STEPS = 1440
+BACKENDS = ("local", "ray")
 
 
 def get_experiment(name: str) -> Experiment:
@@ -60,27 +79,73 @@ def condition_config(trained: LormConfig, condition: Condition) -> LormConfig:
     return dataclasses.replace(trained, **{"action_noise_std": 0.0, **condition.env})
 
 
+def _jsonable(obj):
+    return json.loads(json.dumps(obj, default=str))
+
+
+def policy_identity(policy_zip: Path) -> dict:
+    """What identifies a trained policy: its training steps and the SHA-256 of its two files (the
+    weights, and the metadata that holds the observation normalisation and the env config)."""
+    meta_path = policy_zip.with_suffix(".json")
+    digest = hashlib.sha256(policy_zip.read_bytes())
+    digest.update(meta_path.read_bytes())
+    meta = json.loads(meta_path.read_text())
+    return {"steps": meta.get("train", {}).get("steps"), "sha256": digest.hexdigest()}
+
+
+def evaluation_key(
+    run_dir: Path, exp: Experiment, eval_seeds: Sequence[int], eval_steps: int
+) -> dict:
+    """The evaluation cache key of a run: the policy (:func:`policy_identity`), the evaluation
+    seeds and steps, and every condition's label with its complete env config. A cached evaluation
+    is reused only when all of it is equal, so a retrained policy or a changed condition setting
+    is evaluated again even under the same labels."""
+    trained = config_from_dict(json.loads((run_dir / "policy.json").read_text())["env_config"])
+    conditions = [
+        {"label": c.label, "env": _jsonable(config_to_dict(condition_config(trained, c)))}
+        for c in exp.conditions
+    ]
+    return {
+        "policy": policy_identity(run_dir / "policy.zip"),
+        "seeds": list(eval_seeds),
+        "steps": eval_steps,
+        "conditions": conditions,
+    }
+
+
+def cached_evaluation(
+    run_dir: Path, exp: Experiment, eval_seeds: Sequence[int], eval_steps: int
+) -> dict | None:
+    """The run's eval.json if it holds this evaluation (:func:`evaluation_key`), else None."""
+    cache = run_dir / "eval.json"
+    if not cache.exists() or not (run_dir / "policy.zip").exists():
+        return None
+    try:
+        saved = json.loads(cache.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return (
+        saved if saved.get("key") == evaluation_key(run_dir, exp, eval_seeds, eval_steps) else None
+    )
+
+
 def evaluate_run(
     run_dir: Path,
     exp: Experiment,
     eval_seeds: Sequence[int],
     eval_steps: int,
 ) -> dict:
-    """Metrics of every evaluation episode of the run's final policy, cached in eval.json."""
+    """Metrics of every evaluation episode of the run's final policy, cached in eval.json (with
+    the evaluation's wall-clock ``wall_s``)."""
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import run_episode
     from lorm.policies import load_policy
 
-    cache = run_dir / "eval.json"
-    key = {
-        "seeds": list(eval_seeds),
-        "steps": eval_steps,
-        "conditions": [c.label for c in exp.conditions],
-    }
-    if cache.exists():
-        saved = json.loads(cache.read_text())
-        if saved.get("key") == key:
-            return saved
+    saved = cached_evaluation(run_dir, exp, eval_seeds, eval_steps)
+    if saved is not None:
+        return saved
+    start = time.perf_counter()
+    key = evaluation_key(run_dir, exp, eval_seeds, eval_steps)
     policy = load_policy(run_dir / "policy.zip")
     episodes: dict[str, list[dict]] = {}
     for condition in exp.conditions:
@@ -89,34 +154,118 @@ def evaluate_run(
             compute_metrics(run_episode(policy, cfg, steps=eval_steps, seed=s)[0])
             for s in eval_seeds
         ]
-    result = {"key": key, "episodes": episodes}
-    atomic_write_text(cache, json.dumps(result, indent=1, default=str))
-    return result
+    result = {"key": key, "episodes": episodes, "wall_s": round(time.perf_counter() - start, 3)}
+    atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=1, default=str))
+    return _jsonable(result)
 
 
-def _mean(values: list) -> float | None:
+@dataclass(frozen=True)
+class RunJob:
+    """One (variant, seed) training run of an experiment and its evaluation: all that a worker
+    needs to do it (:func:`execute_job`), picklable."""
+
+    experiment: Experiment
+    variant: Variant
+    seed: int
+    train: TrainConfig
+    eval_seeds: tuple[int, ...]
+    eval_steps: int
+    quiet: bool = True
+
+    @property
+    def env(self) -> LormConfig:
+        return variant_config(self.experiment, self.variant)
+
+    @property
+    def folder(self) -> str:
+        """The run folder relative to the experiment's folder."""
+        return f"{slug(self.variant.label)}/seed{self.seed}"
+
+    @property
+    def cpus(self) -> int:
+        """CPU cores the training uses: its MuJoCo threads, or its torch threads if more."""
+        return max(self.train.nthread, self.train.torch_threads, self.train.update_threads)
+
+
+def execute_job(job: RunJob, run_dir: Path) -> dict:
+    """Train the job's run in ``run_dir`` (resumed from its last checkpoint, or from scratch)
+    unless it is finished, then evaluate it (:func:`evaluate_run`, cached)."""
+    from lorm.training import train
+
+    finished, checkpoint_steps = finished_steps(run_dir, job.train.total_steps)
+    if not finished:
+        resume = checkpoint_steps is not None
+        train(
+            job.env, job.train, run_dir, resume=resume, quiet=job.quiet,
+            command=["lorm", "experiment", "run", job.experiment.name],
+            clean=not resume,  # a run killed before its first checkpoint starts over
+        )  # fmt: skip
+    return evaluate_run(run_dir, job.experiment, job.eval_seeds, job.eval_steps)
+
+
+def _finite(value) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _curve_summary(progress: list[dict], key: str) -> dict[str, float | None]:
+    """A learning curve as two numbers: ``training``, its mean over the PPO updates (equally
+    spaced in samples, so the area under the curve divided by its length) and ``final``, its
+    last value."""
+    values = [v for v in (_finite(r.get(key)) for r in progress) if v is not None]
+    if not values:
+        return {"training": None, "final": None}
+    return {"training": float(np.mean(values)), "final": values[-1]}
+
+
+def _stats(values: list) -> tuple[float | None, float | None]:
+    """(mean, sample standard deviation) of the values that are not None; the std is None for
+    fewer than two."""
     values = [v for v in values if v is not None]
+    if not values:
+        return None, None
+    std = float(np.std(values, ddof=1)) if len(values) > 1 else None
+    return float(np.mean(values)), std
+
+
+def _run_value(run: dict, condition: str, metric: str) -> float | None:
+    """A run's value of a metric under a condition: its mean over the evaluation episodes, for
+    ``falls`` their count; for a learning curve (condition ``training`` or ``final``) its summary."""
+    if condition in ("training", "final") and metric in run.get("curves", {}):
+        return run["curves"][metric][condition]
+    episodes = run["episodes"].get(condition, [])
+    if not episodes:
+        return None
+    if metric == "falls":
+        return float(sum(bool(m["fell"]) for m in episodes))
+    values = [m.get(metric) for m in episodes if m.get(metric) is not None]
     return float(np.mean(values)) if values else None
 
 
 def summarize(exp: Experiment, evaluations: dict[str, list[dict]]) -> list[dict]:
-    """Table rows: one per variant, with ``metric@condition`` columns (means over runs and
-    episodes; ``falls`` is a count), the paper's values, and the runs' training wall-clock."""
+    """Table rows: one per variant, with ``metric@condition`` columns and ``CURVE@training`` /
+    ``CURVE@final`` columns for the learning curves. A column holds the mean over training seeds
+    of the runs' values (:func:`_run_value`); ``std`` holds their sample standard deviation (None
+    for one seed), ``per_seed`` the values in ``seeds`` order. Also the paper's values and the
+    runs' mean training wall-clock."""
+    columns = [f"{m}@{c.label}" for c in exp.conditions for m in exp.metrics]
+    columns += [f"{k}@{part}" for k in exp.curves for part in ("training", "final")]
     rows = []
     for variant in exp.variants:
         runs = evaluations.get(variant.label, [])
         row: dict = {"variant": variant.label, "runs": len(runs)}
+        row["seeds"] = [run.get("seed") for run in runs]
         for condition in exp.conditions:
-            episodes = [m for run in runs for m in run["episodes"].get(condition.label, [])]
-            row[f"episodes@{condition.label}"] = len(episodes)
-            for metric in exp.metrics:
-                key = f"{metric}@{condition.label}"
-                if metric == "falls":
-                    row[key] = sum(bool(m["fell"]) for m in episodes) if episodes else None
-                else:
-                    row[key] = _mean([m.get(metric) for m in episodes])
+            row[f"episodes@{condition.label}"] = sum(
+                len(run["episodes"].get(condition.label, [])) for run in runs
+            )
+        row["std"], row["per_seed"] = {}, {}
+        for key in columns:
+            metric, condition = key.split("@")
+            values = [_run_value(run, condition, metric) for run in runs]
+            row[key], row["std"][key] = _stats(values)
+            row["per_seed"][key] = values
         row["paper"] = {_column(exp, k): v for k, v in variant.paper.items()}
-        row["train_wall_s"] = _mean([run.get("train_wall_s") for run in runs])
+        row["train_wall_s"] = _stats([run.get("train_wall_s") for run in runs])[0]
         rows.append(row)
     return rows
 
@@ -138,18 +287,32 @@ _HEADERS = {
 }
 
 
-def format_markdown(exp: Experiment, rows: list[dict], eval_steps: int = EVAL_STEPS) -> str:
-    columns = [f"{m}@{c.label}" for c in exp.conditions for m in exp.metrics]
+def format_value(key: str, value: float | None) -> str:
+    """A metric value as the tables print it (``key`` is ``metric@condition`` or a metric)."""
+    if value is None:
+        return "-"
+    metric = key.split("@")[0]
+    if metric == "falls":
+        return str(int(value)) if float(value).is_integer() else f"{value:.1f}"
+    if metric in _PERCENT:
+        return f"{100 * value:.1f} %"
+    return f"{value:.4f}" if metric == "distance_per_step_m" else f"{value:.3f}"
 
-    def fmt(key: str, value) -> str:
-        if value is None:
-            return "-"
-        metric = key.split("@")[0]
-        if metric == "falls":
-            return str(int(value))
-        if metric in _PERCENT:
-            return f"{100 * value:.1f} %"
-        return f"{value:.4f}" if metric == "distance_per_step_m" else f"{value:.3f}"
+
+def format_spread(key: str, mean: float | None, std: float | None) -> str:
+    """``mean ± std`` (just the mean without a std), in the metric's format."""
+    if mean is None or std is None:
+        return format_value(key, mean)
+    spread = format_value(key, std).removesuffix(" %")
+    return f"{format_value(key, mean).removesuffix(' %')} ± {spread}" + (
+        " %" if key.split("@")[0] in _PERCENT else ""
+    )
+
+
+def format_markdown(
+    exp: Experiment, rows: list[dict], eval_steps: int = EVAL_STEPS, compute: dict | None = None
+) -> str:
+    columns = [f"{m}@{c.label}" for c in exp.conditions for m in exp.metrics]
 
     def header(key: str) -> str:
         metric, condition = key.split("@")
@@ -165,24 +328,56 @@ def format_markdown(exp: Experiment, rows: list[dict], eval_steps: int = EVAL_ST
     for row in rows:
         cells = []
         for key in columns:
-            cell = fmt(key, row.get(key))
+            cell = format_spread(key, row.get(key), row.get("std", {}).get(key))
             if key in row["paper"]:
-                cell += f" (paper {fmt(key, row['paper'][key])})"
+                cell += f" (paper {format_value(key, row['paper'][key])})"
             cells.append(cell)
         wall = "-" if row["train_wall_s"] is None else f"{row['train_wall_s'] / 60:.1f}"
         lines.append(f"| {row['variant']} | {row['runs']} | " + " | ".join(cells) + f" | {wall} |")
-    counts = sorted({row[f"episodes@{c.label}"] for row in rows for c in exp.conditions})
-    per_cell = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    counts = sorted(
+        {row[f"episodes@{c.label}"] // max(row["runs"], 1) for row in rows for c in exp.conditions}
+    )
+    per_run = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     lines += [
         "",
-        f"Means over training runs and evaluation episodes ({per_cell} episodes per cell, "
-        f"{eval_steps} control steps each, deterministic actions).",
+        f"Mean ± standard deviation over training runs (seeds) of each run's mean over its "
+        f"evaluation episodes ({per_run} episodes per run and condition, {eval_steps} control "
+        "steps each, deterministic actions); falls are counted per run; no ± with one run.",
     ]
+    if compute:
+        lines.append("")
+        lines.append(format_compute(compute))
     return "\n".join(lines) + "\n"
 
 
+def format_compute(compute: dict) -> str:
+    """One sentence: the compute the experiment's runs took."""
+
+    def minutes(seconds):
+        return "-" if seconds is None else f"{seconds / 60:.1f} min"
+
+    return (
+        f"Compute: {len(compute['runs'])} runs, {compute['samples']:,} env samples; training "
+        f"{minutes(compute['train_wall_s'])} and evaluation {minutes(compute['eval_wall_s'])} "
+        f"of wall-clock summed over the runs; this invocation {minutes(compute['wall_s'])} "
+        f"({compute['backend']} backend)."
+    )
+
+
+def _band(runs: list[list[dict]], key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(steps, mean, std) of a curve over runs, at the steps every run has reached."""
+    common = sorted(set.intersection(*({r["steps"] for r in rows} for rows in runs)))
+    table = np.array(
+        [[next(r[key] for r in rows if r["steps"] == s) for s in common] for rows in runs],
+        dtype=float,
+    )
+    std = table.std(axis=0, ddof=1) if len(runs) > 1 else np.zeros(len(common))
+    return np.asarray(common, dtype=float), table.mean(axis=0), std
+
+
 def plot_curves(exp: Experiment, curves: dict[str, list[list[dict]]], out: Path) -> Path | None:
-    """One panel per curve of the experiment, one line per run, coloured by variant."""
+    """One panel per curve of the experiment, one line per variant: the mean over its runs
+    (training seeds), with a band of ± one standard deviation when it has several."""
     if not any(curves.values()) or not exp.curves:
         return None
     import matplotlib
@@ -202,15 +397,19 @@ def plot_curves(exp: Experiment, curves: dict[str, list[list[dict]]], out: Path)
     }
     for ax, key in zip(axes[0], exp.curves, strict=True):
         for i, variant in enumerate(exp.variants):
-            for j, rows in enumerate(curves.get(variant.label, [])):
-                steps = [r["steps"] / 1e6 for r in rows]
-                ax.plot(steps, [r[key] for r in rows], color=f"C{i}", lw=1.2,
-                        label=variant.label if j == 0 else None)  # fmt: skip
+            runs = [rows for rows in curves.get(variant.label, []) if rows]
+            if not runs:
+                continue
+            steps, mean, std = _band(runs, key)
+            label = variant.label if len(runs) == 1 else f"{variant.label} ({len(runs)} seeds)"
+            ax.plot(steps / 1e6, mean, color=f"C{i}", lw=1.2, label=label)
+            if len(runs) > 1:
+                ax.fill_between(steps / 1e6, mean - std, mean + std, color=f"C{i}", alpha=0.2, lw=0)
         ax.set_xlabel("env steps (millions)")
         ax.set_ylabel(names.get(key, key))
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
-    fig.suptitle(f"{exp.name} ({exp.paper})", fontsize=10)
+    fig.suptitle(f"{exp.name} ({exp.paper}): mean over training seeds ± std", fontsize=10)
     fig.tight_layout()
     with atomic_output(out, suffix=".png") as tmp:
         fig.savefig(tmp, dpi=110)
@@ -231,13 +430,7 @@ def finished_steps(run_dir: Path, total_steps: int) -> tuple[bool, int | None]:
 
 def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None:
     """A finished run folder under ``out`` (any experiment) trained with exactly these configs."""
-    from lorm.envs.config import config_to_dict
-
-    wanted = json.loads(
-        json.dumps(
-            {"env": config_to_dict(env_cfg), "train": dataclasses.asdict(train_cfg)}, default=str
-        )
-    )
+    wanted = _jsonable({"env": config_to_dict(env_cfg), "train": dataclasses.asdict(train_cfg)})
     for config_path in sorted(out.glob(f"*/*/seed{train_cfg.seed}/config.json")):
         run = config_path.parent
         try:
@@ -251,6 +444,20 @@ def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None
     return None
 
 
+def collect_run(job: RunJob, run_dir: Path) -> tuple[dict, list[dict]]:
+    """(the finished run's evaluation with its seed, learning-curve summaries, samples and
+    training wall-clock; its learning curve)."""
+    from lorm.training import read_progress
+
+    result = dict(evaluate_run(run_dir, job.experiment, job.eval_seeds, job.eval_steps))
+    progress = read_progress(run_dir)
+    result["seed"] = job.seed
+    result["train_wall_s"] = progress[-1]["wall_s"] if progress else None
+    result["samples"] = int(progress[-1]["steps"]) if progress else 0
+    result["curves"] = {k: _curve_summary(progress, k) for k in job.experiment.curves}
+    return result, progress
+
+
 def run_experiment(
     name: str,
     out: Path | str,
@@ -262,56 +469,94 @@ def run_experiment(
     train_only_missing: bool = False,
     quiet: bool = False,
     log: Callable[[str], None] = print,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict:
     """Train (or resume) every run of experiment ``name``, evaluate it, and write the results.
 
-    With ``train_only_missing`` (``lorm experiment table``) nothing is trained: only finished
-    runs are evaluated and tabulated. Returns the results dict written to results.json.
+    Every (variant, seed) pair is one run. With ``train_only_missing`` (``lorm experiment
+    table``) nothing is trained: only finished runs are evaluated and tabulated. ``backend``
+    ``local`` does the runs here, one after the other; ``ray`` sends them to the Ray cluster at
+    ``address`` (None: a running local one, else a new one on this machine) as tasks that ask for
+    the cores they use, and writes what comes back into the same folders. Returns the results
+    dict written to results.json.
     """
-    from lorm.training import get_preset, read_progress, train
+    from lorm.training import get_preset
 
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; valid choices: {', '.join(BACKENDS)}")
+    if backend == "ray":
+        from lorm.experiments.distributed import import_ray
+
+        import_ray()  # a clear error now, before anything is trained
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"training seeds must differ; got {' '.join(map(str, seeds))}")
+    started = time.perf_counter()
     exp = get_experiment(name)
     root = Path(out) / exp.name
     steps = total_steps or exp.total_steps
-    jobs = [(v, s) for v in exp.variants for s in seeds]
-    evaluations: dict[str, list[dict]] = {}
-    curves: dict[str, list[list[dict]]] = {}
-    for k, (variant, seed) in enumerate(jobs, 1):
-        run_dir = root / slug(variant.label) / f"seed{seed}"
+    pairs = [(v, s) for v in exp.variants for s in seeds]
+    included: list[tuple[RunJob, Path]] = []
+    remote: list[tuple[str, RunJob, Path]] = []
+    for k, (variant, seed) in enumerate(pairs, 1):
+        cfg = get_preset("fast", **{"total_steps": steps, "seed": seed, **(train_overrides or {})})
+        job = RunJob(exp, variant, seed, cfg, tuple(eval_seeds), eval_steps, quiet)
+        run_dir = root / job.folder
+        tag = f"[{k}/{len(pairs)}] {variant.label}, seed {seed}"
         finished, checkpoint_steps = finished_steps(run_dir, steps)
-        resume = checkpoint_steps is not None
         if not finished:
             if train_only_missing:
-                log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: not trained, skipped")
+                log(f"{tag}: not trained, skipped")
                 continue
-            cfg = get_preset(
-                "fast",
-                **{"total_steps": steps, "seed": seed, **(train_overrides or {})},
-            )
-            env_cfg = variant_config(exp, variant)
-            twin = None if resume else find_finished_twin(Path(out), env_cfg, cfg)
+            resume = checkpoint_steps is not None
+            twin = None if resume else find_finished_twin(Path(out), job.env, cfg)
             if twin is not None:
                 # Training is deterministic for a given config and seed (the same run gives the
                 # same policy), so an identical finished run of another experiment is reused.
-                log(
-                    f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: reusing the identical run {twin}"
-                )
+                log(f"{tag}: reusing the identical run {twin}")
                 shutil.copytree(twin, run_dir, ignore=shutil.ignore_patterns("eval.json", ".tmp-*"))
+                finished = True
             else:
                 state = "resuming" if resume else "training"
-                log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: {state} to {steps:,} steps")
-                train(
-                    env_cfg, cfg, run_dir, resume=resume, quiet=quiet,
-                    command=["lorm", "experiment", "run", exp.name],
-                    clean=not resume,  # a run killed before its first checkpoint starts over
-                )  # fmt: skip
-        log(f"[{k}/{len(jobs)}] {variant.label}, seed {seed}: evaluating")
-        result = evaluate_run(run_dir, exp, eval_seeds, eval_steps)
-        progress = read_progress(run_dir)
-        result["train_wall_s"] = progress[-1]["wall_s"] if progress else None
-        evaluations.setdefault(variant.label, []).append(result)
-        curves.setdefault(variant.label, []).append(progress)
+                log(f"{tag}: {state} to {steps:,} steps" + (" on ray" if backend == "ray" else ""))
+        included.append((job, run_dir))
+        if backend == "ray":
+            if not finished or cached_evaluation(run_dir, exp, eval_seeds, eval_steps) is None:
+                remote.append((tag, job, run_dir))
+            continue
+        if finished:
+            log(f"{tag}: evaluating")
+        execute_job(job, run_dir)
+    if remote:
+        from lorm.experiments.distributed import run_on_ray
 
+        run_on_ray(remote, address=address, log=log)
+
+    evaluations: dict[str, list[dict]] = {}
+    curves: dict[str, list[list[dict]]] = {}
+    all_runs = []
+    for job, run_dir in included:
+        result, progress = collect_run(job, run_dir)
+        evaluations.setdefault(job.variant.label, []).append(result)
+        curves.setdefault(job.variant.label, []).append(progress)
+        all_runs.append((job, result))
+    compute = {
+        "backend": backend,
+        "wall_s": round(time.perf_counter() - started, 3),
+        "samples": sum(r["samples"] for _, r in all_runs),
+        "train_wall_s": _sum([r["train_wall_s"] for _, r in all_runs]),
+        "eval_wall_s": _sum([r.get("wall_s") for _, r in all_runs]),
+        "runs": [
+            {
+                "variant": job.variant.label,
+                "seed": job.seed,
+                "samples": r["samples"],
+                "train_wall_s": r["train_wall_s"],
+                "eval_wall_s": r.get("wall_s"),
+            }
+            for job, r in all_runs
+        ],  # fmt: skip
+    }
     rows = summarize(exp, evaluations)
     results = {
         "experiment": exp.name,
@@ -322,13 +567,20 @@ def run_experiment(
         "eval_seeds": list(eval_seeds),
         "eval_steps": eval_steps,
         "rows": rows,
+        "compute": compute,
         "written": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
         "versions": environment_versions(),
     }
     root.mkdir(parents=True, exist_ok=True)
     atomic_write_text(root / "results.json", json.dumps(results, indent=1, default=str))
-    markdown = format_markdown(exp, rows, eval_steps)
+    markdown = format_markdown(exp, rows, eval_steps, compute)
     atomic_write_text(root / "results.md", markdown)
     plot_curves(exp, curves, root / "curves.png")
     results["markdown"] = markdown
     return results
+
+
+def _sum(values: list) -> float | None:
+    """The sum of the values that are not None (None when there are none)."""
+    values = [v for v in values if v is not None]
+    return round(float(sum(values)), 3) if values else None
