@@ -445,8 +445,16 @@ def cmd_experiment(args) -> None:
             print(f"{name:26s} {exp.paper:28s} {runs} runs x {exp.total_steps / 1e6:g}M steps: "
                   f"{exp.question}")  # fmt: skip
         return
+    if args.action == "report":
+        from lorm.experiments.report import write_report
+
+        path = write_report(args.results or _default_results(args.out), args.page)
+        print(f"wrote {path}")
+        return
     if args.name is None:
         raise CliError(f"experiment {args.action} needs a NAME; valid: {', '.join(EXPERIMENTS)}")
+    if args.address is not None and args.backend != "ray":
+        raise CliError("--address is the Ray cluster's address; it needs --backend ray")
     train_over = {}
     if args.num_envs is not None:
         train_over["num_envs"] = args.num_envs
@@ -454,10 +462,24 @@ def cmd_experiment(args) -> None:
         args.name, Path(args.out), seeds=args.seeds, total_steps=args.total_steps,
         eval_seeds=args.eval_seeds, eval_steps=args.eval_steps, train_overrides=train_over,
         train_only_missing=args.action == "table", quiet=args.quiet,
-        log=lambda line: print(line, file=sys.stderr),
+        log=lambda line: print(line, file=sys.stderr), backend=args.backend,
+        address=args.address,
     )  # fmt: skip
     print(results["markdown"])
     print(f"results written to {Path(args.out) / args.name}", file=sys.stderr)
+
+
+def _default_results(out: str) -> list[Path]:
+    """Results files for ``lorm experiment report``: docs/experiments/*.json (the measured tables
+    shipped with the repository) and OUT/*/results.json, the latter winning for the same name."""
+    files = sorted(Path("docs/experiments").glob("*.json")) + sorted(
+        Path(out).glob("*/results.json")
+    )
+    if not files:
+        raise CliError(
+            f"no results files in docs/experiments/ or {out}/*/; pass --results FILE ..."
+        )
+    return files
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -625,8 +647,9 @@ def build_parser() -> argparse.ArgumentParser:
         "experiment",
         help="reproduce a table or figure of the paper: train, evaluate, tabulate (resumable)",
     )
-    p.add_argument("action", choices=("list", "run", "table"),
-                   help="list the experiments; run (or resume) one; table: tabulate finished runs")  # fmt: skip
+    p.add_argument("action", choices=("list", "run", "table", "report"),
+                   help="list the experiments; run (or resume) one; table: tabulate finished runs; "
+                   "report: the verdict on every claim of the paper (docs/REPRODUCTION.md)")  # fmt: skip
     p.add_argument("name", nargs="?", help="experiment name (see `lorm experiment list`)")
     p.add_argument("--out", default="runs/experiments", help="output folder")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
@@ -635,6 +658,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-steps", type=int, default=1440)
     p.add_argument("--num-envs", type=int, help="simulations per training run (default 32)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--backend", choices=("local", "ray"), default="local",
+        help="local: the runs one after the other here (default); ray: each (variant, seed) run "
+        "as a task on a Ray cluster (pip install 'lorm[cluster]')",
+    )  # fmt: skip
+    p.add_argument(
+        "--address", help="the Ray cluster to use, HOST:PORT or auto (default: RAY_ADDRESS, else "
+        "the cluster last started on this machine, else a new Ray instance here)",
+    )  # fmt: skip
+    p.add_argument(
+        "--results", nargs="+", type=Path, metavar="FILE",
+        help="report: the results files to read (default docs/experiments/*.json and "
+        "OUT/*/results.json)",
+    )  # fmt: skip
+    p.add_argument(
+        "--page", type=Path, default=Path("docs/REPRODUCTION.md"),
+        help="report: the page to write (default docs/REPRODUCTION.md)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_experiment)
 
     p = sub.add_parser(

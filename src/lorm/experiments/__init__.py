@@ -13,7 +13,10 @@ tables7-9-robustness              Tables 7-9, Figs. 15-22         terrains and p
 ================================  ==============================  =====================================
 
 See :mod:`lorm.experiments.registry` for every setting and :mod:`lorm.experiments.runner` for the
-output folder; results measured here are in docs/RESULTS.md.
+output folder and the statistics over training seeds; :mod:`lorm.experiments.distributed` runs an
+experiment on a Ray cluster (``--backend ray``); :mod:`lorm.experiments.claims` holds the paper's
+claims and the verdict rule, and :mod:`lorm.experiments.report` writes docs/REPRODUCTION.md from
+the results files. Results measured here are in docs/RESULTS.md.
 """
 
 from lorm.experiments.registry import EXPERIMENTS, Condition, Experiment, Variant
