@@ -3,7 +3,9 @@ results: the same folders, the same tables (training is deterministic per seed).
 
 from __future__ import annotations
 
+import json
 import sys
+import zipfile
 
 import pytest
 
@@ -32,7 +34,7 @@ def tiny(monkeypatch):
     return exp
 
 
-@pytest.mark.slow  # about a minute on 2 cores: a Ray instance starts, two workers import torch
+@pytest.mark.slow  # a Ray instance starts and its workers import torch: 7-11 min on 35 % of a core
 def test_ray_backend_gives_the_local_results(tiny, tmp_path):
     ray = pytest.importorskip("ray")
     kw = dict(
@@ -52,7 +54,11 @@ def test_ray_backend_gives_the_local_results(tiny, tmp_path):
     )
     for run in ("RSI/seed0", "RSI/seed1"):
         a, b = tmp_path / "local" / tiny.name / run, tmp_path / "ray" / tiny.name / run
-        assert (b / "policy.zip").read_bytes() == (a / "policy.zip").read_bytes()
+        with zipfile.ZipFile(a / "policy.zip") as za, zipfile.ZipFile(b / "policy.zip") as zb:
+            assert za.read("policy.pth") == zb.read("policy.pth")  # the weights (not zip dates)
+        assert json.loads((b / "policy.json").read_text()) == json.loads(
+            (a / "policy.json").read_text()
+        )
         assert (b / "progress.csv").exists() and (b / "eval.json").exists()
         assert not (b / ".lock").exists()
     assert remote["compute"]["backend"] == "ray" and remote["compute"]["samples"] == 2 * 2048
