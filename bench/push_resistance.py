@@ -17,14 +17,13 @@ one JSON line with every row.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 
 import numpy as np
 
 from lorm.envs.config import PushConfig
 from lorm.evaluation.metrics import compute_metrics
-from lorm.evaluation.runner import run_episode
+from lorm.evaluation.runner import evaluation_config, run_episode
 from lorm.policies import load_policy, shipped_policies
 from lorm.terrain import TerrainConfig
 
@@ -36,9 +35,7 @@ def withstands(
     policy, force: tuple[float, float], seeds: list[int], steps: int, duration: int = 8
 ) -> dict:
     pushes = PushConfig(force_x=force[0], force_y=force[1], random=False, duration=duration)
-    cfg = dataclasses.replace(
-        policy.env_config, terrain=TerrainConfig("plain"), pushes=pushes, action_noise_std=0.0
-    )
+    cfg = evaluation_config(policy.env_config, terrain=TerrainConfig("plain"), pushes=pushes)
     metrics = [compute_metrics(run_episode(policy, cfg, steps=steps, seed=s)[0]) for s in seeds]
     return {
         "falls": sum(bool(m["fell"]) for m in metrics),
