@@ -7,6 +7,7 @@ checked when the config is made; a bad value raises ``ValueError`` naming the fi
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,6 +15,7 @@ import numpy as np
 from lorm.robot.servo import SERVO_MODELS
 from lorm.symmetry import MIRROR_MODES
 from lorm.terrain import TerrainConfig
+from lorm.validate import check_keys, flag, integer, is_integer, is_number, nested, number
 
 TASKS = ("fast", "track", "command")
 SYMMETRY_MODES = ("none", "reference", "reference+state-action")
@@ -55,32 +57,71 @@ class PushConfig:
     random: bool = True
     axes: str = "one"  # random pushes: "one" axis at a time (the paper's) or "both" together
 
+    def __post_init__(self) -> None:
+        if not isinstance(self.axes, str) or self.axes not in PUSH_AXES:
+            raise ValueError(
+                f"pushes.axes must be one of {', '.join(PUSH_AXES)}; got {self.axes!r}"
+            )
+        for name in ("force_x", "force_y"):
+            force = getattr(self, name)
+            if not is_number(force) or not np.isfinite(force) or abs(force) > 1000:
+                raise ValueError(
+                    f"pushes.{name} must be a finite force in [-1000, 1000] N; got {force!r}"
+                )
+        for name in ("interval", "duration", "start"):
+            if not is_integer(getattr(self, name)):
+                raise ValueError(f"pushes.{name} must be an integer; got {getattr(self, name)!r}")
+        flag("pushes.random", self.random)
+        if (
+            self.interval < 1
+            or self.duration < 0
+            or self.duration > self.interval
+            or self.start < 0
+        ):
+            raise ValueError(
+                "pushes need interval >= 1, 0 <= duration <= interval and start >= 0; "
+                f"got interval={self.interval}, duration={self.duration}, start={self.start}"
+            )
+
     @property
     def enabled(self) -> bool:
         return self.force_x != 0.0 or self.force_y != 0.0
 
 
-def _tuple(obj, name: str, length: int | None = None) -> None:
+def _tuple(obj, name: str, length: int | None = None, prefix: str = "") -> None:
     """Store a list given for a tuple field (JSON, TOML) as a tuple; check its length."""
     value = getattr(obj, name)
-    if isinstance(value, list):
-        value = tuple(value)
+    if isinstance(value, list | np.ndarray):
+        value = tuple(value.tolist() if isinstance(value, np.ndarray) else value)
         object.__setattr__(obj, name, value)
     if value is not None and length is not None:
         if not isinstance(value, tuple) or len(value) != length:
-            raise ValueError(f"{name} must be a list of {length} numbers; got {value!r}")
+            raise ValueError(f"{prefix}{name} must be a list of {length} numbers; got {value!r}")
 
 
-def _range(obj, name: str, lo: float, hi: float) -> None:
+def _range(obj, name: str, lo: float, hi: float, prefix: str = "") -> None:
     """A (low, high) field: finite, low <= high, both inside [lo, hi]."""
-    _tuple(obj, name, 2)
+    _tuple(obj, name, 2, prefix)
     a, b = getattr(obj, name)
-    if not all(isinstance(v, int | float) and np.isfinite(v) for v in (a, b)):
-        raise ValueError(f"{name} must be two finite numbers; got {(a, b)!r}")
+    if not all(is_number(v) and np.isfinite(v) for v in (a, b)):
+        raise ValueError(f"{prefix}{name} must be two finite numbers; got {(a, b)!r}")
     if not lo <= a <= b <= hi:
         raise ValueError(
-            f"{name} must be (low, high) with {lo} <= low <= high <= {hi}; got {(a, b)!r}"
+            f"{prefix}{name} must be (low, high) with {lo} <= low <= high <= {hi}; got {(a, b)!r}"
         )
+
+
+# [m/s, m/s, rad/s] the commands a config may hold, draw or schedule: v_x, v_y, ω_z in [lo, hi]
+COMMAND_LIMITS = ((-1.0, 1.0), (-0.5, 0.5), (-2.0, 2.0))
+
+
+def _command_in_limits(name: str, command) -> None:
+    for value, (lo, hi), axis in zip(command, COMMAND_LIMITS, ("v_x", "v_y", "ω_z"), strict=True):
+        if not lo <= value <= hi:
+            raise ValueError(
+                f"{name}: {axis} {value!r} is outside [{lo:g}, {hi:g}] "
+                f"({'rad/s' if axis == 'ω_z' else 'm/s'})"
+            )
 
 
 @dataclass(frozen=True)
@@ -130,30 +171,40 @@ class CommandConfig:
     wz_weight: float = 0.25
 
     def __post_init__(self) -> None:
-        _range(self, "vx_range", -1.0, 1.0)
-        _range(self, "vy_range", -0.5, 0.5)
-        _range(self, "wz_range", -2.0, 2.0)
+        for name, (lo, hi) in zip(
+            ("vx_range", "vy_range", "wz_range"), COMMAND_LIMITS, strict=True
+        ):
+            _range(self, name, lo, hi, "command.")
         for name in ("zero_prob", "lateral_prob", "turn_prob"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and 0.0 <= value <= 1.0):
+            if not (is_number(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"command.{name} must be in [0, 1]; got {value!r}")
         if not (
-            isinstance(self.resample_min, int)
-            and isinstance(self.resample_max, int)
+            is_integer(self.resample_min)
+            and is_integer(self.resample_max)
             and 1 <= self.resample_min <= self.resample_max
         ):
             raise ValueError(
                 "command.resample_min and resample_max must be integers with "
                 f"1 <= min <= max; got {self.resample_min!r}, {self.resample_max!r}"
             )
-        _tuple(self, "fixed", 3)
-        if self.fixed is not None and not all(np.isfinite(v) for v in self.fixed):
+        _tuple(self, "fixed", 3, "command.")
+        if self.fixed is not None and not all(is_number(v) and np.isfinite(v) for v in self.fixed):
             raise ValueError(f"command.fixed must be 3 finite numbers; got {self.fixed!r}")
-        rows = tuple(tuple(r) for r in self.schedule)
+        if self.fixed is not None:
+            _command_in_limits("command.fixed", self.fixed)
+        schedule_ok = isinstance(self.schedule, tuple | list) and all(
+            isinstance(r, tuple | list) for r in self.schedule
+        )
+        rows = tuple(tuple(r) for r in self.schedule) if schedule_ok else ()
         object.__setattr__(self, "schedule", rows)
-        if rows:
-            if any(len(r) != 4 or not all(np.isfinite(v) for v in r) for r in rows):
+        if not schedule_ok or rows:
+            if not schedule_ok or any(
+                len(r) != 4 or not all(is_number(v) and np.isfinite(v) for v in r) for r in rows
+            ):
                 raise ValueError("command.schedule rows must be 4 finite numbers: t, v_x, v_y, ω_z")
+            for r in rows:
+                _command_in_limits("command.schedule", r[1:])
             times = [r[0] for r in rows]
             if times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:], strict=False)):
                 raise ValueError(
@@ -171,14 +222,14 @@ class CommandConfig:
         if self.vx_window not in ("step", "cycle"):
             raise ValueError(f"command.vx_window must be step or cycle; got {self.vx_window!r}")
         for name in ("vx_scale", "vx_tent_min", "vx_tent_frac", "vy_sigma", "wz_sigma"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"command.{name} must be > 0; got {getattr(self, name)!r}")
+            number(f"command.{name}", getattr(self, name), 0.0, 1e12, lo_open=True)
         floor = self.vx_tent_floor
-        if not (isinstance(floor, int | float) and -1.0 <= floor <= 0.0):
-            raise ValueError(f"command.vx_tent_floor must be in [-1, 0]; got {self.vx_tent_floor!r}")
+        if not (is_number(floor) and -1.0 <= floor <= 0.0):
+            raise ValueError(
+                f"command.vx_tent_floor must be in [-1, 0]; got {self.vx_tent_floor!r}"
+            )
         for name in ("vx_weight", "vy_weight", "wz_weight"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"command.{name} must be >= 0; got {getattr(self, name)!r}")
+            number(f"command.{name}", getattr(self, name), 0.0, 1e6)
 
     @property
     def random(self) -> bool:
@@ -221,24 +272,27 @@ class RandomizationConfig:
     ramp_steps: int = 0  # [training samples] curriculum length, 0 = full strength from the start
 
     def __post_init__(self) -> None:
-        if not isinstance(self.ramp_steps, int) or self.ramp_steps < 0:
+        if not is_integer(self.ramp_steps) or self.ramp_steps < 0:
             raise ValueError(
                 f"randomization.ramp_steps must be an integer >= 0; got {self.ramp_steps!r}"
             )
-        _range(self, "mass_scale", 0.1, 10.0)
-        _range(self, "friction", 0.01, 10.0)
-        _range(self, "kp_scale", 0.1, 10.0)
-        _range(self, "damping_scale", 0.0, 100.0)
-        _range(self, "frictionloss_scale", 0.0, 100.0)
-        if not (isinstance(self.obs_noise, int | float) and 0.0 <= self.obs_noise <= 100.0):
+        _range(self, "mass_scale", 0.1, 10.0, "randomization.")
+        _range(self, "friction", 0.01, 10.0, "randomization.")
+        _range(self, "kp_scale", 0.1, 10.0, "randomization.")
+        _range(self, "damping_scale", 0.0, 100.0, "randomization.")
+        _range(self, "frictionloss_scale", 0.0, 100.0, "randomization.")
+        if not (is_number(self.obs_noise) and 0.0 <= self.obs_noise <= 100.0):
             raise ValueError(f"randomization.obs_noise must be in [0, 100]; got {self.obs_noise!r}")
-        if not (isinstance(self.latency_max, int | float) and 0.0 <= self.latency_max <= 1.0):
+        if not (is_number(self.latency_max) and 0.0 <= self.latency_max <= 1.0):
             raise ValueError(
                 f"randomization.latency_max must be in [0, 1] control steps; got {self.latency_max!r}"
             )
-        terrains = tuple(TerrainConfig(**t) if isinstance(t, dict) else t for t in self.terrains)
-        if not all(isinstance(t, TerrainConfig) for t in terrains):
-            raise ValueError("randomization.terrains must be terrain tables (name, angle, ...)")
+        if not isinstance(self.terrains, tuple | list):
+            raise ValueError(
+                f"randomization.terrains must be a list of terrain tables (name, angle, ...); "
+                f"got {self.terrains!r}"
+            )
+        terrains = tuple(nested("randomization.terrains", t, TerrainConfig) for t in self.terrains)
         if sum(t.name == "uneven" for t in terrains) > 1:
             raise ValueError("randomization.terrains can hold one uneven terrain at most")
         object.__setattr__(self, "terrains", terrains)
@@ -283,12 +337,16 @@ class LormConfig:
     seed: int | None = None
 
     def __post_init__(self) -> None:
+        # Nested configs may come as tables (TOML, YAML, JSON, gym.make keyword arguments).
+        for name, cls in NESTED.items():
+            object.__setattr__(self, name, nested(name, getattr(self, name), cls))
+
         def choice(name, value, valid):
-            if value not in valid:
+            if not isinstance(value, str) or value not in valid:
                 raise ValueError(f"{name} must be one of {', '.join(valid)}; got {value!r}")
 
         def positive(name, value, allow_zero=False, at_most=1e6):
-            if not isinstance(value, int | float) or isinstance(value, bool):
+            if not is_number(value):
                 raise ValueError(f"{name} must be a number; got {value!r}")
             low = ">= 0" if allow_zero else "> 0"
             if not (np.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
@@ -301,8 +359,6 @@ class LormConfig:
         choice("symmetry", self.symmetry, SYMMETRY_MODES)
         choice("mirror", self.mirror, MIRROR_MODES)
         choice("servo", self.servo, tuple(SERVO_MODELS))
-        if not isinstance(self.terrain, TerrainConfig):
-            raise ValueError(f"terrain must be a TerrainConfig; got {type(self.terrain).__name__}")
         positive("target_speed", self.target_speed, at_most=2.0)  # [m/s]
         positive("l_max", self.l_max, at_most=0.2)  # [m per step]
         positive("action_noise_std", self.action_noise_std, allow_zero=True, at_most=1.0)
@@ -310,21 +366,23 @@ class LormConfig:
         positive("com_height_limit", self.com_height_limit, allow_zero=True, at_most=1.0)
         for name in ("heading_penalty_deg", "tilt_limit_deg", "heading_limit_deg"):
             value = getattr(self, name)
-            if not 0 < value <= 180:
+            if not is_number(value) or not 0 < value <= 180:
                 raise ValueError(f"{name} must be in (0, 180] deg; got {value!r}")
-        if not isinstance(self.max_episode_steps, int) or self.max_episode_steps < 1:
+        if not is_integer(self.max_episode_steps) or self.max_episode_steps < 1:
             raise ValueError(
                 f"max_episode_steps must be an integer >= 1; got {self.max_episode_steps!r}"
             )
-        if not isinstance(self.substeps, int) or not 1 <= self.substeps <= 32:
+        if not is_integer(self.substeps) or not 1 <= self.substeps <= 32:
             raise ValueError(f"substeps must be an integer in [1, 32]; got {self.substeps!r}")
+        if self.seed is not None:
+            integer("seed", self.seed, 0)
         w = self.rewards
+        for f in dataclasses.fields(w):
+            positive(f"rewards.{f.name}", getattr(w, f.name), allow_zero=True)
         if abs(w.imitation + w.task - 1.0) > 1e-6:
             raise ValueError(
                 f"rewards.imitation + rewards.task must be 1 (paper Eq. 19b); got {w.imitation} + {w.task}"
             )
-        for f in dataclasses.fields(w):
-            positive(f"rewards.{f.name}", getattr(w, f.name), allow_zero=True)
         if self.task == "command" and self.symmetry == "reference+state-action":
             if self.mirror != "exact":
                 raise ValueError(
@@ -335,25 +393,6 @@ class LormConfig:
                 "task command symmetrizes its reference only with state-action symmetry; "
                 "use symmetry 'reference+state-action' or 'none'"
             )
-        for name, cls in (("command", CommandConfig), ("randomization", RandomizationConfig)):
-            if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"{name} must be a {cls.__name__}")
-        p = self.pushes
-        choice("pushes.axes", p.axes, PUSH_AXES)
-        for name in ("force_x", "force_y"):
-            force = getattr(p, name)
-            if not isinstance(force, int | float) or not np.isfinite(force) or abs(force) > 1000:
-                raise ValueError(
-                    f"pushes.{name} must be a finite force in [-1000, 1000] N; got {force!r}"
-                )
-        for name in ("interval", "duration", "start"):
-            if not isinstance(getattr(p, name), int):
-                raise ValueError(f"pushes.{name} must be an integer; got {getattr(p, name)!r}")
-        if p.interval < 1 or p.duration < 0 or p.duration > p.interval or p.start < 0:
-            raise ValueError(
-                "pushes need interval >= 1, 0 <= duration <= interval and start >= 0; "
-                f"got interval={p.interval}, duration={p.duration}, start={p.start}"
-            )
 
     @property
     def timestep(self) -> float:
@@ -362,27 +401,26 @@ class LormConfig:
         return CONTROL_DT / self.substeps
 
 
+# The nested configs of LormConfig: an instance or a table of its fields (unknown keys are errors).
+NESTED = {
+    "terrain": TerrainConfig, "rewards": RewardWeights, "pushes": PushConfig,
+    "command": CommandConfig, "randomization": RandomizationConfig,
+}  # fmt: skip
+
+
 def config_from_dict(data: dict) -> LormConfig:
     """Build a config from plain data (a YAML/TOML/JSON mapping); unknown keys are errors."""
-    data = dict(data)
-    nested = {
-        "terrain": TerrainConfig, "rewards": RewardWeights, "pushes": PushConfig,
-        "command": CommandConfig, "randomization": RandomizationConfig,
-    }  # fmt: skip
-    valid = {f.name for f in dataclasses.fields(LormConfig)}
-    unknown = set(data) - valid
-    if unknown:
-        raise ValueError(f"unknown env config keys {sorted(unknown)}; valid keys: {sorted(valid)}")
-    for key, cls in nested.items():
-        if key in data and isinstance(data[key], dict):
-            sub_valid = {f.name for f in dataclasses.fields(cls)}
-            bad = set(data[key]) - sub_valid
-            if bad:
-                raise ValueError(
-                    f"unknown {key} keys {sorted(bad)}; valid keys: {sorted(sub_valid)}"
-                )
-            data[key] = cls(**data[key])
-    return LormConfig(**data)
+    if not isinstance(data, Mapping):
+        raise ValueError(f"an env config must be a table of LormConfig fields; got {data!r}")
+    check_keys("env config", data, {f.name for f in dataclasses.fields(LormConfig)})
+    return LormConfig(**{str(k): v for k, v in data.items()})
+
+
+def replace_config(cfg: LormConfig, **changes) -> LormConfig:
+    """``dataclasses.replace`` for :class:`LormConfig` with the unknown-key error of
+    :func:`config_from_dict` instead of a ``TypeError`` (``gym.make`` keyword arguments)."""
+    check_keys("LormConfig", changes, {f.name for f in dataclasses.fields(LormConfig)})
+    return dataclasses.replace(cfg, **changes)
 
 
 def config_to_dict(cfg: LormConfig) -> dict:

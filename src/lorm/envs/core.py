@@ -404,6 +404,8 @@ class LormBatch:
         and ``termination`` (index into TERMINATION_CAUSES). Does not reset finished simulations.
         """
         actions = np.asarray(actions)
+        if actions.dtype.kind not in "fiu":
+            raise ValueError(f"actions must be numbers; got an array of {actions.dtype}")
         if actions.shape != (self.num_envs, ACT_DIM):
             raise ValueError(
                 f"actions must have shape {(self.num_envs, ACT_DIM)}, got {actions.shape}"

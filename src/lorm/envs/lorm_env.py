@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import dataclasses
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from lorm.envs.config import LormConfig
+from lorm.envs.config import LormConfig, config_from_dict, replace_config
 from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, TERMINATION_CAUSES, LormBatch
 from lorm.reference.motion import ReferenceMotion
 
@@ -139,9 +139,16 @@ class LormEnv(gym.Env):
         reference: ReferenceMotion | None = None,
         **overrides: Any,
     ):
-        config = config or LormConfig()
+        if config is None:
+            config = LormConfig()
+        elif isinstance(config, Mapping):
+            config = config_from_dict(config)
+        elif not isinstance(config, LormConfig):
+            raise ValueError(
+                f"config must be a LormConfig or a table of its fields; got {config!r}"
+            )
         if overrides:
-            config = dataclasses.replace(config, **overrides)
+            config = replace_config(config, **overrides)
         self.config = config
         self.sim = LormBatch(config, num_envs=1, nthread=1, reference=reference)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
@@ -163,7 +170,7 @@ class LormEnv(gym.Env):
         return obs, {"phase": int(self.sim.phase[0])}
 
     def step(self, action):
-        obs, reward, terminated, truncated, info = self.sim.step(np.asarray(action)[None, :])
+        obs, reward, terminated, truncated, info = self.sim.step(np.asarray(action)[None])
         info = split_info(info)[0]
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 

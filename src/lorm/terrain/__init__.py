@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lorm.validate import integer, is_number
+
 X_MIN, X_MAX = -2.0, 38.0  # terrain extent along the walking direction [m]
 HALF_WIDTH = 5.0  # terrain half-width [m]
 RUN_IN = 1.0  # flat ground in front of the start before a slope begins [m]
@@ -41,16 +43,17 @@ class TerrainConfig:
     bump_size: float = 0.25  # uneven ground correlation length [m]
 
     def __post_init__(self) -> None:
-        if self.name not in TERRAINS:
+        if not isinstance(self.name, str) or self.name not in TERRAINS:
             raise ValueError(f"unknown terrain {self.name!r}; valid choices: {', '.join(TERRAINS)}")
-        if not 0.0 <= self.angle < MAX_ANGLE:
-            raise ValueError(f"terrain angle must be in [0, {MAX_ANGLE}) rad, got {self.angle}")
-        if not np.isfinite(self.amplitude) or self.amplitude > 0.2:
-            raise ValueError(f"terrain amplitude must be in [0, 0.2] m, got {self.amplitude}")
+        if not is_number(self.angle) or not 0.0 <= self.angle < MAX_ANGLE:
+            raise ValueError(f"terrain angle must be in [0, {MAX_ANGLE}) rad, got {self.angle!r}")
+        if not is_number(self.amplitude) or not np.isfinite(self.amplitude) or self.amplitude > 0.2:
+            raise ValueError(f"terrain amplitude must be in [0, 0.2] m, got {self.amplitude!r}")
         if self.amplitude < 0.0:
             raise ValueError(f"terrain amplitude must be >= 0 m, got {self.amplitude}")
-        if self.bump_size <= 0.0:
-            raise ValueError(f"terrain bump_size must be > 0 m, got {self.bump_size}")
+        integer("terrain seed", self.seed, 0)
+        if not is_number(self.bump_size) or not 0.0 < self.bump_size <= 10.0:
+            raise ValueError(f"terrain bump_size must be in (0, 10] m, got {self.bump_size!r}")
 
 
 @dataclass

@@ -6,6 +6,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+from lorm.validate import check_keys, flag, integer, is_integer, is_number
+
+ACTIVATIONS = ("tanh", "relu", "elu")
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -47,8 +51,19 @@ class TrainConfig:
             "update_threads",
         ):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
+            if not is_integer(value) or value < 1:
                 raise ValueError(f"training option {name} must be an integer >= 1; got {value!r}")
+        for name, most in (("total_steps", 10**12), ("num_envs", 4096), ("nthread", 256),
+                           ("n_steps", 10**6), ("n_epochs", 1000), ("torch_threads", 256),
+                           ("update_threads", 256)):  # fmt: skip
+            integer(f"training option {name}", getattr(self, name), 1, most)
+        integer("training option seed", self.seed, 0)
+        flag("training option normalize_obs", self.normalize_obs)
+        if not isinstance(self.preset, str) or not isinstance(self.extra, dict):
+            raise ValueError(
+                f"training options preset and extra must be a name and a table; got "
+                f"{self.preset!r}, {self.extra!r}"
+            )
         if (self.num_envs * self.n_steps) % self.batch_size:
             raise ValueError(
                 f"num_envs × n_steps ({self.num_envs * self.n_steps}) must be a multiple of "
@@ -57,7 +72,7 @@ class TrainConfig:
 
         def in_range(name, lo, hi, lo_open=False):
             value = getattr(self, name)
-            if not isinstance(value, int | float) or isinstance(value, bool):
+            if not is_number(value):
                 raise ValueError(f"training option {name} must be a number; got {value!r}")
             ok = (lo < value if lo_open else lo <= value) and value <= hi
             if not ok:
@@ -66,8 +81,8 @@ class TrainConfig:
                     f"training option {name} must be in {low}{lo}, {hi}]; got {value!r}"
                 )
 
-        if not 0 < self.learning_rate < 1:
-            raise ValueError(f"learning_rate must be in (0, 1); got {self.learning_rate}")
+        if not is_number(self.learning_rate) or not 0 < self.learning_rate < 1:
+            raise ValueError(f"training option learning_rate must be in (0, 1); got {self.learning_rate!r}")
         in_range("gamma", 0.0, 1.0, lo_open=True)
         in_range("gae_lambda", 0.0, 1.0)
         in_range("clip_range", 0.0, 1.0, lo_open=True)
@@ -77,16 +92,13 @@ class TrainConfig:
         if (
             not isinstance(self.net_arch, tuple | list)
             or not self.net_arch
-            or not all(
-                isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 4096
-                for n in self.net_arch
-            )
+            or not all(is_integer(n) and 1 <= n <= 4096 for n in self.net_arch)
         ):
             raise ValueError(
                 f"training option net_arch must be a list of layer sizes (integers 1-4096); "
                 f"got {self.net_arch!r}"
             )
-        if self.activation not in ("tanh", "relu", "elu"):
+        if not isinstance(self.activation, str) or self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be tanh, relu or elu; got {self.activation!r}")
 
 
@@ -113,6 +125,7 @@ PRESETS: dict[str, TrainConfig] = {
 
 
 def get_preset(name: str, **overrides) -> TrainConfig:
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:
         raise ValueError(f"unknown training preset {name!r}; valid choices: {', '.join(PRESETS)}")
+    check_keys("train config", overrides, {f.name for f in dataclasses.fields(TrainConfig)})
     return dataclasses.replace(PRESETS[name], **overrides)
