@@ -35,10 +35,10 @@ def test_eval_prints_the_metrics_contract(tiny_policy, tmp_path, capsys):
     assert metrics["terrain"] == "plain" and metrics["seed"] == 0
     assert metrics["steps"] == 40 or metrics["fell"]
     assert (tmp_path / "v.mp4").stat().st_size > 1000
-    assert {p.name for p in plots.iterdir()} >= {
-        "position_orientation.png",
-        "speed.png",
-        "ankles.png",
+    assert {p.name for p in plots.iterdir()} >= {  # named by policy
+        f"{tiny_policy.stem}_position_orientation.png",
+        f"{tiny_policy.stem}_speed.png",
+        f"{tiny_policy.stem}_ankles.png",
     }
 
 
@@ -72,7 +72,7 @@ def test_eval_with_pushes_and_tracking(tiny_policy, capsys):
         (["eval", "TINY", "--terrain", "uneven", "--amplitude", "-1"], "amplitude"),
         (["eval", "TINY", "--terrain", "slope-up", "--angle", "0.6"], "angle"),
         (["reference", "eval", "--terrain", "lava"], "valid choices"),
-        (["info", "--servo", "bad"], "valid choices"),
+        (["info", "--servo", "bad"], "invalid choice"),
         (["train", "--out", "OUT", "--resume"], "no checkpoint"),
     ],
 )
@@ -148,7 +148,7 @@ def test_train_from_yaml_config_with_cli_override(tmp_path):
         ("env:\n  tsak: fast\n", "unknown env config keys"),
         ("env:\n  l_max: -1\n", "l_max"),
         ("train:\n  n_epochs: 0\n", "n_epochs"),
-        ("train:\n  warp: 9\n", "bad training option"),
+        ("train:\n  warp: 9\n", "unknown train config keys ['warp']"),
         ("- a list\n", "mapping"),
         ("env: [unclosed\n", "not valid YAML"),
         ("envs:\n  task: fast\n", "unknown sections"),

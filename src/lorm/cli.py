@@ -11,31 +11,148 @@ from pathlib import Path
 import numpy as np
 
 import lorm  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from lorm.envs.config import COMMAND_REFERENCES
-from lorm.terrain import TERRAINS, TerrainConfig
+from lorm import validate
+from lorm.envs.config import (
+    COMMAND_REFERENCES,
+    INIT_MODES,
+    PUSH_AXES,
+    SYMMETRY_MODES,
+    TASKS,
+    PushConfig,
+)  # fmt: skip
+from lorm.robot.servo import SERVO_MODELS
+from lorm.symmetry import MIRROR_MODES
+from lorm.terrain import MAX_ANGLE, TERRAINS, X_MAX, X_MIN, TerrainConfig
+
+SERVOS = tuple(SERVO_MODELS)
+_TERRAIN_DEFAULTS = TerrainConfig()
 
 
 class CliError(Exception):
     """A user error reported as one line and exit code 2."""
 
 
-def _add_terrain_args(p: argparse.ArgumentParser, default: str = "plain") -> None:
-    p.add_argument(
-        "--terrain", default=default, help=f"terrain: {', '.join(TERRAINS)} (default {default})"
-    )
-    p.add_argument(
-        "--angle", type=float, default=0.1, help="slope angle [rad] (default 0.1, < 0.5)"
-    )
-    p.add_argument(
-        "--amplitude", type=float, default=0.02, help="uneven ground height [m] (default 0.02)"
-    )
-    p.add_argument("--terrain-seed", type=int, default=0, help="uneven ground seed (default 0)")
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (the usage is one ``--help`` away)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
 
 
-def _terrain(args) -> TerrainConfig:
-    return TerrainConfig(
-        args.terrain, angle=args.angle, amplitude=args.amplitude, seed=args.terrain_seed
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _integer(lo: int, hi: int | None = None):
+    """An argparse type: an integer in [lo, hi] (the rule of :func:`lorm.validate.integer`)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = text
+        try:
+            validate.integer("value", value, lo, hi)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc).removeprefix("value ")) from None
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def _real(lo: float = -np.inf, hi: float = np.inf, unit: str = ""):
+    """An argparse type: a finite number in [lo, hi] (the rule of :func:`lorm.validate.number`)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = text
+        try:
+            validate.number("value", value, lo, hi, unit=unit)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc).removeprefix("value ")) from None
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+def _out_file(flag: str, value, suffixes: tuple[str, ...]) -> None:
+    """An output file option: a name (not empty, not a folder) with one of ``suffixes``, in a
+    folder that exists or can be made."""
+    if value is None:
+        return
+    if not value or Path(value).suffix.lower() not in suffixes or Path(value).is_dir():
+        raise CliError(f"{flag} {value!r}: give a file name ending in {' or '.join(suffixes)}")
+    _writable(flag, Path(value).parent)
+
+
+def _out_dir(flag: str, value) -> None:
+    """An output folder option: a name that is not empty nor an existing file, and can be made."""
+    if value is not None and (not value or Path(value).is_file()):
+        raise CliError(f"{flag} {value!r}: give a folder name (it is made if missing)")
+    if value is not None:
+        _writable(flag, Path(value))
+
+
+def _writable(flag: str, folder: Path) -> None:
+    """``folder`` exists and is writable, or its nearest existing ancestor is a writable folder."""
+    import os
+
+    path = folder.absolute()
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    if not path.is_dir() or not os.access(path, os.W_OK | os.X_OK):
+        raise CliError(f"{flag}: cannot write in {folder} ({path} is not a writable folder)")
+
+
+def _add_terrain_args(p: argparse.ArgumentParser, default: str | None = "plain") -> None:
+    d = _TERRAIN_DEFAULTS
+    given = f"default {default}" if default else "default: the policy's or the config's"
+    p.add_argument("--terrain", default=default, help=f"terrain: {', '.join(TERRAINS)} ({given})")
+    p.add_argument(
+        "--angle", type=float,
+        help=f"slope angle of slope-up, slope-down, slopes [rad] in [0, {MAX_ANGLE}) "
+        f"(default {d.angle})",
+    )  # fmt: skip
+    p.add_argument(
+        "--amplitude", type=float,
+        help=f"peak-to-peak height of uneven ground [m] in [0, 0.2] (default {d.amplitude})",
+    )  # fmt: skip
+    p.add_argument(
+        "--terrain-seed", type=int, help=f"random seed of uneven ground (default {d.seed})"
     )
+
+
+_TERRAIN_FLAGS = (("angle", "--angle", ("slope-up", "slope-down", "slopes")),
+                  ("amplitude", "--amplitude", ("uneven",)),
+                  ("seed", "--terrain-seed", ("uneven",)))  # fmt: skip
+
+
+def _terrain(args, base: TerrainConfig | None = None) -> TerrainConfig:
+    """The terrain of ``--terrain`` (else ``base``) with ``--angle``, ``--amplitude`` and
+    ``--terrain-seed`` applied; each error names its flag, and a flag the terrain has no use
+    for is refused."""
+    name = getattr(args, "terrain", None)
+    try:
+        terrain = TerrainConfig(name) if name is not None else (base or TerrainConfig())
+    except ValueError as exc:
+        raise CliError(f"--terrain: {exc}") from None
+    for field, flag, users in _TERRAIN_FLAGS:
+        value = getattr(args, field if field != "seed" else "terrain_seed", None)
+        if value is None:
+            continue
+        if terrain.name not in users:
+            raise CliError(
+                f"{flag} has no effect on terrain {terrain.name}; it shapes {', '.join(users)}"
+            )
+        try:
+            terrain = dataclasses.replace(terrain, **{field: value})
+        except ValueError as exc:
+            raise CliError(f"{flag}: {exc}") from None
+    return terrain
 
 
 def _print_json(obj) -> None:
@@ -69,6 +186,7 @@ def cmd_render_pose(args) -> None:
     from lorm.robot.model import build_model, pose_on_ground
     from lorm.viz.video import render_still
 
+    _out_file("--out", args.out, (".png",))
     model, terrain = build_model(_terrain(args), args.servo)
     qpos = pose_on_ground(model, terrain, WalkingEngine().standing_pose(), x=args.x)
     out = render_still(model, qpos, Path(args.out), width=args.width, height=args.height)
@@ -80,6 +198,7 @@ def cmd_reference(args) -> None:
     from lorm.reference.motion import load_reference, reference_path
     from lorm.robot.model import robot_checksum
 
+    _check_reference_args(args)
     if args.action == "build":
         from lorm.reference.record import record_reference
 
@@ -124,60 +243,159 @@ def cmd_reference(args) -> None:
         print(f"wrote {out}")
 
 
+# lorm reference: the options each action uses (the others would be ignored).
+_REFERENCE_OPTIONS = {
+    "build": {"out", "servo"}, "build-grid": {"out", "servo"}, "plot": {"out", "servo"},
+    "eval": {"terrain", "angle", "amplitude", "terrain_seed", "steps", "json", "plots", "servo",
+             "heading_feedback"},
+}  # fmt: skip
+_REFERENCE_DEFAULTS = {"terrain": "plain", "steps": 1440, "json": False, "heading_feedback": False}
+
+
+def _check_reference_args(args) -> None:
+    used = _REFERENCE_OPTIONS[args.action]
+    for name in ("terrain", "angle", "amplitude", "terrain_seed", "steps", "json", "out",
+                 "plots", "heading_feedback"):  # fmt: skip
+        if name not in used and getattr(args, name) != _REFERENCE_DEFAULTS.get(name):
+            raise CliError(f"{_flag(name)} has no effect on lorm reference {args.action}")
+    suffix = {"build": ".npz", "build-grid": ".npz", "plot": ".png"}.get(args.action)
+    if suffix:
+        _out_file("--out", args.out, (suffix,))
+    _out_dir("--plots", args.plots)
+
+
 def _metrics_text(m: dict) -> str:
-    return "\n".join(f"{k:28s} {v}" for k, v in m.items())
+    """One metric a line, numbers to 4 significant digits, a missing value as '-'."""
+
+    def show(v) -> str:
+        if v is None:
+            return "-"
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(show(x) for x in v) + "]"
+        return str(v)
+
+    return "\n".join(f"{k:28s} {show(v)}" for k, v in m.items())
 
 
 # --- train -------------------------------------------------------------------------------------
+# Env flags and the LormConfig field each sets.
+_ENV_FLAGS = (("task", "task"), ("target_speed", "target_speed"), ("symmetry", "symmetry"),
+              ("mirror", "mirror"), ("init", "init"), ("noise", "action_noise_std"),
+              ("l_max", "l_max"), ("servo", "servo"), ("max_episode_steps", "max_episode_steps"))  # fmt: skip
+
+
+def _flag(arg: str) -> str:
+    return "--" + arg.replace("_", "-")
+
+
 def _env_config_from_args(args, base=None):
-    from lorm.envs.config import LormConfig, PushConfig, RewardWeights
+    """``base`` (default: LormConfig()) with the env flags applied. Each error names the flag
+    it comes from; a flag without effect on the resulting config is refused."""
+    from lorm.envs.config import LormConfig, RewardWeights
 
     cfg = base or LormConfig()
     changes = {}
-    for arg, fieldname in (("task", "task"), ("target_speed", "target_speed"), ("symmetry", "symmetry"),
-                           ("mirror", "mirror"), ("init", "init"), ("noise", "action_noise_std"),
-                           ("l_max", "l_max"), ("servo", "servo"), ("max_episode_steps", "max_episode_steps")):  # fmt: skip
+
+    def change(flag: str, name: str, value) -> None:
+        try:  # alone first, so that the error names the flag
+            dataclasses.replace(cfg, **{name: value})
+        except ValueError as exc:
+            raise CliError(f"{flag}: {_one_line(exc)}") from None
+        changes[name] = value
+
+    for arg, fieldname in _ENV_FLAGS:
         value = getattr(args, arg, None)
         if value is not None:
-            changes[fieldname] = value
-    if getattr(args, "terrain", None) is not None:
-        changes["terrain"] = _terrain(args)
+            change(_flag(arg), fieldname, value)
+    if any(
+        getattr(args, a, None) is not None
+        for a in ("terrain", "angle", "amplitude", "terrain_seed")
+    ):
+        changes["terrain"] = _terrain(args, cfg.terrain)
     if getattr(args, "w_imitation", None) is not None:
         w = args.w_imitation
-        changes["rewards"] = dataclasses.replace(
+        weights = dataclasses.replace(
             cfg.rewards if base else RewardWeights(), imitation=w, task=round(1 - w, 10)
         )
+        change("--w-imitation", "rewards", weights)
     if getattr(args, "command_reference", None) is not None:
-        changes["command"] = dataclasses.replace(cfg.command, reference=args.command_reference)
+        change(
+            "--command-reference", "command",
+            dataclasses.replace(cfg.command, reference=args.command_reference),
+        )  # fmt: skip
     if getattr(args, "push", None) is not None:
         fx, fy = args.push
-        changes["pushes"] = PushConfig(
-            force_x=fx, force_y=fy, random=not args.push_fixed, axes=args.push_axes
-        )
-    return dataclasses.replace(cfg, **changes)
+        try:
+            pushes = PushConfig(
+                force_x=fx,
+                force_y=fy,
+                random=not args.push_fixed,
+                axes=args.push_axes or PushConfig.axes,
+            )
+        except ValueError as exc:
+            raise CliError(f"--push: {exc}") from None
+        changes["pushes"] = pushes
+    elif getattr(args, "push_fixed", False) or getattr(args, "push_axes", None) is not None:
+        raise CliError("--push-fixed and --push-axes shape the pushes of --push FX FY; give it too")
+    try:
+        out = dataclasses.replace(cfg, **changes)
+    except ValueError as exc:  # options fine alone, not together (task command and symmetry)
+        given = ", ".join(_flag(a) for a, _ in _ENV_FLAGS if getattr(args, a, None) is not None)
+        raise CliError(f"{_one_line(exc)} (options given: {given or 'none'})") from None
+    _refuse_no_effect(args, out)
+    return out
+
+
+def _refuse_no_effect(args, cfg) -> None:
+    """Refuse a flag the resulting config has no use for (it would be ignored silently)."""
+    rules = (
+        ("target_speed", cfg.task == "track", "task track"),
+        ("l_max", cfg.task == "fast", "task fast"),
+        ("command_reference", cfg.task == "command", "task command"),
+        ("mirror", cfg.symmetry == "reference+state-action", "symmetry reference+state-action"),
+    )
+    for arg, used, where in rules:
+        if getattr(args, arg, None) is not None and not used:
+            raise CliError(
+                f"{_flag(arg)} has no effect here (task {cfg.task}, symmetry {cfg.symmetry}); "
+                f"it is used only with {where}"
+            )
 
 
 def _read_config_file(path: str) -> dict:
     p = Path(path)
-    if not p.exists():
-        raise CliError(f"config file {p} not found")
-    text = p.read_text()
+    if not p.is_file():
+        raise CliError(f"--config: config file {path!r} not found (or not a file)")
     import tomllib
 
     import yaml
 
+    kind = "TOML" if p.suffix == ".toml" else "YAML"
     try:
-        data = tomllib.loads(text) if p.suffix == ".toml" else yaml.safe_load(text)
+        text = p.read_text(encoding="utf-8")
+        data = tomllib.loads(text) if kind == "TOML" else yaml.safe_load(text)
+    except UnicodeDecodeError:
+        raise CliError(f"--config: config file {p} is not {kind} text") from None
     except (tomllib.TOMLDecodeError, yaml.YAMLError) as exc:
-        raise CliError(
-            f"config file {p} is not valid {'TOML' if p.suffix == '.toml' else 'YAML'}: {exc}"
-        ) from exc
+        raise CliError(f"--config: config file {p} is not valid {kind}: {_one_line(exc)}") from None
     if not isinstance(data, dict):
-        raise CliError(f"config file {p} must hold a mapping with 'env' and/or 'train' sections")
+        raise CliError(
+            f"--config: config file {p} must hold a mapping with 'env' and/or 'train' sections"
+        )
     unknown = set(data) - {"env", "train"}
     if unknown:
-        raise CliError(f"config file {p} has unknown sections {sorted(unknown)}; valid: env, train")
-    return data
+        raise CliError(
+            f"--config: config file {p} has unknown sections {sorted(map(str, unknown))}; "
+            "valid: env, train"
+        )
+    for section, value in data.items():
+        if value is not None and not isinstance(value, dict):
+            raise CliError(
+                f"--config: section {section!r} of {p} must be a table of options; got {value!r}"
+            )
+    return {k: v or {} for k, v in data.items()}
 
 
 def cmd_train(args) -> None:
@@ -186,33 +404,37 @@ def cmd_train(args) -> None:
 
     if not args.out:
         raise CliError("--out must name a run folder; got an empty name")
+    _out_dir("--out", args.out)
+    if args.resume and args.overwrite:
+        raise CliError("--resume continues the run in --out, --overwrite deletes it: give one")
     file_cfg = _read_config_file(args.config) if args.config else {}
+    where = f"config file {args.config}" if args.config else "the run's saved settings"
     saved = _saved_run(Path(args.out)) if args.resume else None
-    if saved is not None:  # --resume: the run's own settings; flags may only agree with them
-        env_base = config_from_dict(saved["env"])
-        if file_cfg.get("env"):
-            env_base = config_from_dict({**saved["env"], **file_cfg["env"]})
-        train_over = {k: v for k, v in saved["train"].items() if k != "preset"}
-        train_over.update(file_cfg.get("train") or {})
-        preset_default = saved["train"].get("preset", "fast")
-    else:
-        # Training defaults to the paper's action noise (sigma = 0.01); the file and flags override.
-        env_base = config_from_dict({"action_noise_std": 0.01, **(file_cfg.get("env") or {})})
-        train_over = dict(file_cfg.get("train", {}))
-        preset_default = "fast"
+    try:
+        if saved is not None:  # --resume: the run's own settings; flags may only agree with them
+            env_base = config_from_dict(saved["env"])
+            if file_cfg.get("env"):
+                env_base = config_from_dict({**saved["env"], **file_cfg["env"]})
+            train_over = {k: v for k, v in saved["train"].items() if k != "preset"}
+            train_over.update(file_cfg.get("train") or {})
+            preset_default = saved["train"].get("preset", "fast")
+        else:
+            # Training defaults to the paper's action noise (sigma = 0.01); file and flags override.
+            env_base = config_from_dict({"action_noise_std": 0.01, **(file_cfg.get("env") or {})})
+            train_over = dict(file_cfg.get("train", {}))
+            preset_default = "fast"
+    except ValueError as exc:
+        raise CliError(f"{where}: env: {_one_line(exc)}") from None
     env_cfg = _env_config_from_args(args, env_base)
-    for arg, name in (("total_steps", "total_steps"), ("seed", "seed"), ("num_envs", "num_envs"),
-                      ("nthread", "nthread"), ("checkpoint_every", "checkpoint_every")):  # fmt: skip
-        if getattr(args, arg) is not None:
-            train_over[name] = getattr(args, arg)
     if isinstance(train_over.get("net_arch"), list):
         train_over["net_arch"] = tuple(train_over["net_arch"])
     preset = args.preset or train_over.pop("preset", preset_default)
     train_over.pop("preset", None)
     try:
-        cfg = get_preset(preset, **train_over)
-    except TypeError as exc:
-        raise CliError(f"bad training option in {args.config}: {exc}") from exc
+        get_preset(preset, **train_over)
+    except ValueError as exc:
+        raise CliError(f"{where}: train: {_one_line(exc)}") from None
+    cfg = _train_config_from_args(args, preset, train_over)
     out = train(
         env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv,
         clean=args.overwrite,
@@ -220,14 +442,39 @@ def cmd_train(args) -> None:
     print(f"policy written to {out}")
 
 
+_TRAIN_FLAGS = ("total_steps", "seed", "num_envs", "nthread", "checkpoint_every")
+
+
+def _train_config_from_args(args, preset: str, overrides: dict):
+    """The training config of ``preset`` with ``overrides`` and the training flags; each error
+    names its flag."""
+    from lorm.training import get_preset
+
+    overrides = dict(overrides)
+    for arg in _TRAIN_FLAGS:
+        value = getattr(args, arg, None)
+        if value is None:
+            continue
+        try:
+            get_preset(preset, **{**overrides, arg: value})
+        except ValueError as exc:
+            raise CliError(f"{_flag(arg)}: {_one_line(exc)}") from None
+        overrides[arg] = value
+    return get_preset(preset, **overrides)
+
+
 def _saved_run(run: Path) -> dict | None:
     path = run / "config.json"
     if not path.is_file():
         return None  # train() reports the missing checkpoint
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise CliError(f"--resume: the run's {path} is corrupt: {exc}") from exc
+        saved = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CliError(f"--resume: the run's {path} is corrupt: {_one_line(exc)}") from None
+    if not (isinstance(saved, dict) and isinstance(saved.get("env"), dict)
+            and isinstance(saved.get("train"), dict)):  # fmt: skip
+        raise CliError(f"--resume: the run's {path} is corrupt: no 'env' and 'train' tables")
+    return saved
 
 
 # --- eval --------------------------------------------------------------------------------------
@@ -279,12 +526,16 @@ def _command_changes(args, trained) -> dict:
         raise CliError("give --command or --command-schedule, not both")
     if args.command_schedule is not None:
         rows = read_command_schedule(args.command_schedule)
-        cmd = dataclasses.replace(trained.command, fixed=None, schedule=rows)
+        flag, changes = "--command-schedule", {"fixed": None, "schedule": rows}
     else:
         values = tuple(args.command) if args.command is not None else DEFAULT_EVAL_COMMAND
         if not all(np.isfinite(values)):
             raise CliError(f"--command: values must be finite numbers; got {list(values)}")
-        cmd = dataclasses.replace(trained.command, fixed=values, schedule=())
+        flag, changes = "--command", {"fixed": values, "schedule": ()}
+    try:
+        cmd = dataclasses.replace(trained.command, **changes)
+    except ValueError as exc:
+        raise CliError(f"{flag} {_one_line(exc)}") from None
     return {"command": cmd}
 
 
@@ -297,33 +548,98 @@ def _robot_changes(args) -> dict:
                        ("kp_scale", "kp_scale")):  # fmt: skip
         value = getattr(args, flag, None)
         if value is not None:
+            try:
+                RandomizationConfig(**{name: (value, value)})
+            except ValueError as exc:
+                raise CliError(f"{_flag(flag)}: {_one_line(exc)}") from None
             terms[name] = (value, value)
     return {"randomization": RandomizationConfig(**terms)} if terms else {}
 
 
+# Flags of the env options that lorm eval has no use for, and why.
+_EVAL_NO_EFFECT = {
+    "l_max": "lorm eval reports the paper's metrics, not rewards",
+    "w_imitation": "lorm eval reports the paper's metrics, not rewards",
+    "max_episode_steps": "an evaluation episode lasts --steps control steps",
+}
+
+
 def _check_outputs(args) -> None:
-    """Refuse output options that cannot be written, before the rollout runs."""
-    if getattr(args, "video", None) and Path(args.video).suffix.lower() != ".mp4":
+    """Refuse output and other options that cannot be used, before the rollout runs."""
+    for arg, why in _EVAL_NO_EFFECT.items():
+        if getattr(args, arg, None) is not None:
+            raise CliError(f"{_flag(arg)} has no effect on lorm eval: {why}")
+    if getattr(args, "video", None) is not None and (
+        Path(args.video).suffix.lower() != ".mp4" or Path(args.video).is_dir()
+    ):
         raise CliError(
             f"--video {args.video!r}: lorm writes H.264 MP4 videos; give a file name ending in .mp4"
         )
+    _out_file("--video", getattr(args, "video", None), (".mp4",))
+    _out_dir("--plots", getattr(args, "plots", None))
+
+
+def _untrained_settings(trained, cfg) -> list[str]:
+    """The settings of evaluation config ``cfg`` a policy trained in ``trained`` never saw."""
+
+    def terrain(t) -> str:
+        extra = {"uneven": f" (amplitude {t.amplitude} m, seed {t.seed})",
+                 "plain": ""}.get(t.name, f" (angle {t.angle} rad)")  # fmt: skip
+        return t.name + extra
+
+    out = []
+    for name in ("task", "symmetry", "mirror", "init", "servo"):
+        if getattr(cfg, name) != getattr(trained, name):
+            out.append(f"{name} {getattr(cfg, name)} (trained: {getattr(trained, name)})")
+    if cfg.task == "track" and trained.task == "track" and cfg.target_speed != trained.target_speed:
+        out.append(f"target speed {cfg.target_speed} m/s (trained: {trained.target_speed})")
+    if cfg.task == "command" and cfg.command.reference != trained.command.reference:
+        out.append(f"command reference {cfg.command.reference} "
+                   f"(trained: {trained.command.reference})")  # fmt: skip
+    known = (trained.terrain, *trained.randomization.terrains)
+    if cfg.terrain not in known:
+        out.append(f"terrain {terrain(cfg.terrain)} (trained: "
+                   f"{', '.join(terrain(t) for t in known)})")  # fmt: skip
+    p, q = cfg.pushes, trained.pushes
+    if p.enabled and (abs(p.force_x) > abs(q.force_x) or abs(p.force_y) > abs(q.force_y)):
+        out.append(f"pushes of {p.force_x:g}, {p.force_y:g} N (trained: up to "
+                   f"{q.force_x:g}, {q.force_y:g} N)")  # fmt: skip
+    for name in cfg.randomization.model_terms:
+        lo, hi = getattr(cfg.randomization, name)
+        tlo, thi = getattr(trained.randomization, name)
+        if lo < tlo or hi > thi:
+            out.append(f"{name} {lo:g} (trained: {tlo:g} to {thi:g})")
+    return out
 
 
 def evaluate_policy_cli(args):
+    from tqdm import tqdm
+
+    from lorm.envs.core import observation_size
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import evaluation_config, run_episode
     from lorm.policies import load_policy
 
     policy = load_policy(args.policy)
     trained = policy.env_config
-    base = evaluation_config(
-        trained, action_noise_std=args.noise or 0.0, **_command_changes(args, trained),
-        **_robot_changes(args),
-    )  # fmt: skip
+    base = evaluation_config(trained, **_command_changes(args, trained), **_robot_changes(args))
     env_cfg = _env_config_from_args(args, base)
-    rollout, summary = run_episode(
-        policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name
-    )
+    if observation_size(env_cfg) != observation_size(trained):
+        raise CliError(
+            f"--task {env_cfg.task}: policy {policy.name} was trained for task {trained.task}, "
+            f"whose observations have {observation_size(trained)} values; task {env_cfg.task} "
+            f"has {observation_size(env_cfg)}"
+        )
+    unseen = _untrained_settings(trained, env_cfg)
+    if unseen:
+        print(f"lorm: warning: {policy.name} was not trained with: {'; '.join(unseen)}",
+              file=sys.stderr)  # fmt: skip
+    with tqdm(total=args.steps, desc=f"eval {policy.name}", unit="step", file=sys.stderr,
+              disable=None, leave=False, dynamic_ncols=True) as bar:  # fmt: skip
+        rollout, summary = run_episode(
+            policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name,
+            progress=lambda k: bar.update(1),
+        )  # fmt: skip
     metrics = compute_metrics(rollout)
     metrics.update(policy=policy.name, servo=env_cfg.servo, termination=summary["termination"])
     return rollout, metrics, env_cfg
@@ -341,7 +657,10 @@ def cmd_eval(args) -> None:
     if args.plots:
         from lorm.viz.plots import write_all_plots
 
-        paths = write_all_plots(rollout, Path(args.plots), terrain_height_fn=terrain.profile)
+        paths = write_all_plots(
+            rollout, Path(args.plots), terrain_height_fn=terrain.profile,
+            prefix=f"{metrics['policy']}_",
+        )  # fmt: skip
         print(f"wrote {len(paths)} plots to {args.plots}", file=sys.stderr)
     if args.video:
         from lorm.viz.video import write_video
@@ -383,9 +702,16 @@ def cmd_policies(args) -> None:
 
 
 def cmd_demo(args) -> None:
-    from lorm.demo import run_demo
+    from lorm.demo import DEFAULT_POLICY, run_demo
+    from lorm.policies import resolve_policy_path
 
-    run_demo(Path(args.out), steps=args.steps, video=not args.no_video, policy=args.policy)
+    _out_dir("--out", args.out)
+    if args.policy is not None:
+        resolve_policy_path(args.policy)  # a policy asked for by name must exist
+    run_demo(
+        Path(args.out), steps=args.steps, video=not args.no_video,
+        policy=args.policy or DEFAULT_POLICY,
+    )  # fmt: skip
 
 
 # --- export ------------------------------------------------------------------------------------
@@ -395,6 +721,10 @@ def cmd_export(args) -> None:
     from lorm.export import export_run, read_run_config
 
     source = Path(args.source)
+    _out_file("--out", args.out, (".zip",))
+    _out_file("--onnx", args.onnx, (".onnx",))
+    if args.steps is not None and args.best:
+        raise CliError("give --steps or --best, not both")
     is_run = source.is_dir() and (source / "config.json").is_file()
     if not is_run and (args.out or args.steps is not None or args.best):
         raise CliError(
@@ -440,6 +770,8 @@ def cmd_experiment(args) -> None:
     from lorm.experiments import EXPERIMENTS, run_experiment
 
     if args.action == "list":
+        if args.name is not None:
+            raise CliError(f"lorm experiment list takes no NAME; got {args.name!r}")
         for name, exp in EXPERIMENTS.items():
             runs = len(exp.variants)
             print(f"{name:26s} {exp.paper:28s} {runs} runs x {exp.total_steps / 1e6:g}M steps: "
@@ -447,9 +779,16 @@ def cmd_experiment(args) -> None:
         return
     if args.name is None:
         raise CliError(f"experiment {args.action} needs a NAME; valid: {', '.join(EXPERIMENTS)}")
+    if args.name not in EXPERIMENTS:
+        raise CliError(f"unknown experiment {args.name!r}; valid: {', '.join(EXPERIMENTS)}")
+    _out_dir("--out", args.out)
+    for flag, seeds in (("--seeds", args.seeds), ("--eval-seeds", args.eval_seeds)):
+        if len(set(seeds)) != len(seeds):
+            raise CliError(f"{flag}: each seed once; got {' '.join(map(str, seeds))}")
     train_over = {}
     if args.num_envs is not None:
         train_over["num_envs"] = args.num_envs
+        _train_config_from_args(args, "fast", {})  # --num-envs checked by the training config
     results = run_experiment(
         args.name, Path(args.out), seeds=args.seeds, total_steps=args.total_steps,
         eval_seeds=args.eval_seeds, eval_steps=args.eval_steps, train_overrides=train_over,
@@ -461,25 +800,43 @@ def cmd_experiment(args) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from lorm.evaluation.runner import DEFAULT_EVAL_COMMAND
+    from lorm.export import DEFAULT_SELECTION_SEEDS, SELECTION_RULES
+    from lorm.training.presets import PRESETS, TrainConfig
+    from lorm.training.train import FIRST_CHECKPOINT
+
+    train_defaults = TrainConfig()
+    steps = _integer(1, 10**7)
+    seed = _integer(0)
+    parser = _Parser(
         prog="lorm",
         description="LORM: a Darwin-OP learns to walk from, then faster than, a reference gait.",
     )
     parser.add_argument("--version", action="version", version=f"lorm {lorm.__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def servo_option(p, default: str | None = "webots") -> None:
+        given = default or "the policy's or the config's"
+        p.add_argument(
+            "--servo", choices=SERVOS, default=default,
+            help=f"servo model: {', '.join(SERVOS)} (default {given})",
+        )  # fmt: skip
 
     p = sub.add_parser("info", help="robot model figures")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--servo", default="webots")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    servo_option(p)
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("render-pose", help="render the robot standing on a terrain to a PNG")
     _add_terrain_args(p)
-    p.add_argument("--out", required=True)
-    p.add_argument("--x", type=float, default=0.0, help="where to stand along the terrain [m]")
-    p.add_argument("--width", type=int, default=800)
-    p.add_argument("--height", type=int, default=600)
-    p.add_argument("--servo", default="webots")
+    p.add_argument("--out", required=True, help="PNG file to write")
+    p.add_argument(
+        "--x", type=_real(X_MIN, X_MAX, "m"), default=0.0,
+        help=f"where to stand along the terrain [m] in [{X_MIN:g}, {X_MAX:g}] (default 0)",
+    )  # fmt: skip
+    p.add_argument("--width", type=_integer(16, 4096), default=800, help="[pixels] (default 800)")
+    p.add_argument("--height", type=_integer(16, 4096), default=600, help="[pixels] (default 600)")
+    servo_option(p)
     p.set_defaults(func=cmd_render_pose)
 
     p = sub.add_parser("reference", help="build, evaluate or plot the reference gait")
@@ -489,61 +846,95 @@ def build_parser() -> argparse.ArgumentParser:
         "grid (task command); eval: the engine open loop; plot: Fig. 5",
     )  # fmt: skip
     _add_terrain_args(p)
-    p.add_argument("--steps", type=int, default=1440)
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--out", help="output file (build: .npz, plot: .png)")
-    p.add_argument("--plots", help="folder for plots (eval)")
-    p.add_argument("--servo", default="webots")
     p.add_argument(
-        "--heading-feedback", action="store_true", help="steer with the engine's turn command"
+        "--steps", type=steps, default=1440, help="eval: control steps of 32 ms (default 1440)"
+    )
+    p.add_argument("--json", action="store_true", help="eval: print JSON instead of text")
+    p.add_argument(
+        "--out", help="output file (build, build-grid: .npz, default the packaged file; plot: "
+        ".png, default reference_cycle.png)",
+    )  # fmt: skip
+    p.add_argument("--plots", help="eval: folder for PNG plots")
+    servo_option(p)
+    p.add_argument(
+        "--heading-feedback", action="store_true", help="eval: steer with the engine's turn command"
     )
     p.set_defaults(func=cmd_reference)
 
     def env_options(p, terrain_default=None):
-        p.add_argument("--task", choices=("fast", "track"))
-        p.add_argument(
-            "--target-speed", type=float, help="[m/s] for task track (paper: 0.313, 0.156)"
+        base = (
+            "the policy's"
+            if terrain_default is None and p.prog.endswith("eval")
+            else "the config's"
         )
-        p.add_argument("--symmetry", choices=("none", "reference", "reference+state-action"))
-        p.add_argument("--mirror", choices=("joints", "exact"))
-        p.add_argument("--init", choices=("rsi", "fsi"))
-        p.add_argument("--noise", type=float, help="action noise std [rad]")
-        p.add_argument("--l-max", type=float, help="L_max of Eq. 20 [m]")
-        p.add_argument("--w-imitation", type=float, help="w_I of Eq. 19 (w_T = 1 - w_I)")
-        p.add_argument("--servo", choices=("webots", "pd"))
-        p.add_argument("--max-episode-steps", type=int)
-        p.add_argument("--push", type=float, nargs=2, metavar=("FX", "FY"), help="push force [N]")
+        p.add_argument("--task", choices=TASKS, help=f"{', '.join(TASKS)} (default {base})")
+        p.add_argument(
+            "--target-speed", type=float,
+            help="v_t of task track [m/s] in (0, 2] (paper: 0.313, 0.156)",
+        )  # fmt: skip
+        p.add_argument("--symmetry", choices=SYMMETRY_MODES, help=f"(default {base})")
+        p.add_argument(
+            "--mirror", choices=MIRROR_MODES,
+            help=f"state mirror of symmetry reference+state-action (default {base})",
+        )  # fmt: skip
+        p.add_argument(
+            "--init", choices=INIT_MODES,
+            help=f"rsi: random phase of the reference; fsi: phase 0 (default {base})",
+        )  # fmt: skip
+        p.add_argument(
+            "--noise", type=float,
+            help="action noise std [rad] in [0, 1] (train default 0.01, eval default 0)",
+        )  # fmt: skip
+        p.add_argument("--l-max", type=float, help="L_max of Eq. 20, task fast [m] in (0, 0.2]")
+        p.add_argument(
+            "--w-imitation",
+            type=float,
+            help="w_I of Eq. 19 in [0, 1] (w_T = 1 - w_I; default 0.62)",
+        )
+        servo_option(p, default=None)
+        p.add_argument(
+            "--max-episode-steps", type=int,
+            help="T_limit of Eq. 28 [control steps] >= 1 (default 1000)",
+        )  # fmt: skip
+        p.add_argument(
+            "--push", type=float, nargs=2, metavar=("FX", "FY"),
+            help="push the torso: force [N] in [-1000, 1000] fore-aft and sideways "
+            f"(every {PushConfig.interval} steps for {PushConfig.duration}; default no pushes)",
+        )  # fmt: skip
         p.add_argument(
             "--push-fixed", action="store_true", help="push with exactly (FX, FY) instead of random"
         )
         p.add_argument(
-            "--push-axes", choices=("one", "both"), default="one",
-            help="random pushes along one axis at a time (the paper's, default) or both together",
+            "--push-axes", choices=PUSH_AXES,
+            help="random pushes along one axis at a time (the paper's, default "
+            f"{PushConfig.axes}) or both together",
         )  # fmt: skip
         p.add_argument(
             "--command-reference", choices=COMMAND_REFERENCES,
             help="task command: the engine's cycle for the command (grid) or the paper's one "
             "cycle for every command (fixed)",
         )  # fmt: skip
-        p.add_argument("--terrain", default=terrain_default, help=f"terrain: {', '.join(TERRAINS)}")
-        p.add_argument("--angle", type=float, default=0.1)
-        p.add_argument("--amplitude", type=float, default=0.02)
-        p.add_argument("--terrain-seed", type=int, default=0)
+        _add_terrain_args(p, terrain_default)
 
     p = sub.add_parser("train", help="train a LORM policy with PPO")
     env_options(p)
-    p.add_argument("--preset", choices=("fast", "paper"))
+    p.add_argument(
+        "--preset", choices=tuple(PRESETS),
+        help="fast: ours for 2 cores; paper: Table 1 (default fast)",
+    )  # fmt: skip
     p.add_argument("--config", help="YAML or TOML file with 'env' and 'train' sections")
-    p.add_argument("--total-steps", type=int)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--num-envs", type=int)
-    p.add_argument("--nthread", type=int)
-    from lorm.training.train import FIRST_CHECKPOINT
-
+    p.add_argument(
+        "--total-steps", type=int, help=f"env steps (default {train_defaults.total_steps})"
+    )
+    p.add_argument("--seed", type=int, help=f"random seed >= 0 (default {train_defaults.seed})")
+    p.add_argument(
+        "--num-envs", type=int, help=f"simulations per batch (default {train_defaults.num_envs})"
+    )
+    p.add_argument("--nthread", type=int, help=f"MuJoCo threads (default {train_defaults.nthread})")
     p.add_argument(
         "--checkpoint-every", type=int,
-        help=f"env steps between checkpoints (default 200000; the first comes at "
-        f"min({FIRST_CHECKPOINT}, this)); Ctrl-C or SIGTERM also writes one",
+        help=f"env steps between checkpoints (default {train_defaults.checkpoint_every}; the "
+        f"first comes at min({FIRST_CHECKPOINT}, this)); Ctrl-C or SIGTERM also writes one",
     )  # fmt: skip
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument(
@@ -554,30 +945,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--overwrite", action="store_true", help="delete an earlier run's files in --out first"
     )
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("eval", help="evaluate a policy with the paper's metrics")
     p.add_argument("policy", help="policy file, run folder or shipped name (see `lorm policies`)")
     env_options(p)
-    p.add_argument("--steps", type=int, default=1440)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--steps", type=steps, default=1440, help="control steps of 32 ms (default 1440)"
+    )
+    p.add_argument("--seed", type=seed, default=0, help="episode seed (default 0)")
     p.add_argument(
         "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
         help="commanded policies: hold v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left +); "
-        "default 0.3 0 0 (lorm.evaluation.runner.DEFAULT_EVAL_COMMAND)",
+        f"default {' '.join(map(str, DEFAULT_EVAL_COMMAND))}",
     )  # fmt: skip
     p.add_argument(
         "--command-schedule", metavar="FILE",
         help="commanded policies: text file of rows 't vx vy wz' (s, m/s, m/s, rad/s), each "
         "held until the next; e.g. examples/walk-schedule.txt",
     )  # fmt: skip
-    p.add_argument("--mass-scale", type=float, help="robot unlike the model: × every link mass")
-    p.add_argument("--friction", type=float, help="robot unlike the model: contact friction")
-    p.add_argument("--kp-scale", type=float, help="robot unlike the model: × every servo kp")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--plots", help="folder for PNG plots")
-    p.add_argument("--video", help="MP4 file")
+    p.add_argument(
+        "--mass-scale", type=float, help="robot unlike the model: × every link mass, in [0.1, 10]"
+    )
+    p.add_argument(
+        "--friction", type=float, help="robot unlike the model: contact friction, in [0.01, 10]"
+    )
+    p.add_argument(
+        "--kp-scale", type=float, help="robot unlike the model: × every servo kp, in [0.1, 10]"
+    )
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--plots", help="folder for PNG plots, named POLICY_<plot>.png")
+    p.add_argument("--video", help="MP4 file (H.264)")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("policies", help="list shipped policies")
@@ -588,8 +987,6 @@ def build_parser() -> argparse.ArgumentParser:
         "that alters trajectories on purpose)",
     )  # fmt: skip
     p.set_defaults(func=cmd_policies)
-
-    from lorm.export import DEFAULT_SELECTION_SEEDS, SELECTION_RULES
 
     p = sub.add_parser(
         "export",
@@ -605,21 +1002,26 @@ def build_parser() -> argparse.ArgumentParser:
         "--onnx", metavar="OUT.onnx",
         help="also write an ONNX graph (raw observation -> action), OUT.npz and OUT.json",
     )  # fmt: skip
-    p.add_argument("--steps", type=int, help="the checkpoint at these env steps")
+    p.add_argument(
+        "--steps", type=_integer(1), help="the checkpoint at these env steps (default: the latest)"
+    )
     p.add_argument(
         "--best", choices=SELECTION_RULES,
         help="pick the best of the last --candidates checkpoints by this rule, on --select-seeds "
         "(default: the latest checkpoint)",
     )  # fmt: skip
     p.add_argument(
-        "--select-seeds", type=int, nargs="+", default=list(DEFAULT_SELECTION_SEEDS),
+        "--select-seeds", type=seed, nargs="+", default=list(DEFAULT_SELECTION_SEEDS),
         help="evaluation seeds that select the checkpoint (report on others; default "
         f"{' '.join(map(str, DEFAULT_SELECTION_SEEDS))})",
     )  # fmt: skip
     p.add_argument(
-        "--candidates", type=int, default=4, help="last checkpoints compared (default 4)"
-    )
+        "--candidates", type=_integer(1, 1000), default=4,
+        help="last checkpoints compared (default 4)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_export)
+
+    from lorm.experiments.runner import EVAL_STEPS
 
     p = sub.add_parser(
         "experiment",
@@ -628,34 +1030,62 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=("list", "run", "table"),
                    help="list the experiments; run (or resume) one; table: tabulate finished runs")  # fmt: skip
     p.add_argument("name", nargs="?", help="experiment name (see `lorm experiment list`)")
-    p.add_argument("--out", default="runs/experiments", help="output folder")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
-    p.add_argument("--total-steps", type=int, help="env steps per run (default: the experiment's)")
-    p.add_argument("--eval-seeds", type=int, nargs="+", default=[10, 11, 12])
-    p.add_argument("--eval-steps", type=int, default=1440)
-    p.add_argument("--num-envs", type=int, help="simulations per training run (default 32)")
+    p.add_argument(
+        "--out", default="runs/experiments", help="output folder (default runs/experiments)"
+    )
+    p.add_argument("--seeds", type=seed, nargs="+", default=[0], help="training seeds (default 0)")
+    p.add_argument(
+        "--total-steps", type=_integer(1), help="env steps per run (default: the experiment's)"
+    )
+    p.add_argument(
+        "--eval-seeds", type=seed, nargs="+", default=[10, 11, 12],
+        help="evaluation seeds (default 10 11 12)",
+    )  # fmt: skip
+    p.add_argument(
+        "--eval-steps", type=steps, default=EVAL_STEPS,
+        help=f"control steps per evaluation episode (default {EVAL_STEPS})",
+    )  # fmt: skip
+    p.add_argument(
+        "--num-envs", type=int,
+        help=f"simulations per training run (default {train_defaults.num_envs})",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_experiment)
+
+    from lorm.demo import DEFAULT_POLICY
 
     p = sub.add_parser(
         "demo", help="evaluate the shipped policy against the reference, with plots and video"
     )
-    p.add_argument("--out", default="lorm-demo")
-    p.add_argument("--steps", type=int, default=1440)
-    p.add_argument("--policy", default="fast-plain")
-    p.add_argument("--no-video", action="store_true")
+    p.add_argument("--out", default="lorm-demo", help="output folder (default lorm-demo)")
+    p.add_argument(
+        "--steps", type=steps, default=1440, help="control steps of 32 ms (default 1440)"
+    )
+    p.add_argument(
+        "--policy",
+        help=f"policy file or shipped name, on its own ground (default {DEFAULT_POLICY})",
+    )
+    p.add_argument("--no-video", action="store_true", help="plots and metrics only")
     p.set_defaults(func=cmd_demo)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line. An expected failure (a bad option or file, a missing, unreadable or
+    corrupt file, a full disk, permissions) is one line on stderr and exit code 2; anything else
+    is a bug in lorm and prints its traceback with a request to report it."""
     from lorm.training.train import TrainingInterrupted
 
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # a bad option (one line, see _Parser), --help or --version
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         args.func(args)
-    except (CliError, ValueError, FileNotFoundError, FileExistsError, RuntimeError) as exc:
-        print(f"lorm: error: {exc}", file=sys.stderr)
+    except (CliError, ValueError, OSError, RuntimeError) as exc:
+        if isinstance(exc, BrokenPipeError):
+            return _reader_left()
+        print(f"lorm: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lorm: interrupted", file=sys.stderr)
@@ -663,11 +1093,24 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingInterrupted as exc:
         print(f"lorm: interrupted: {exc}", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # e.g. `lorm eval ... --json | head`: the reader left, not an error
-        import os
+    except Exception:
+        import traceback
 
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+        traceback.print_exc()
+        print(
+            "lorm: internal error: this is a bug in lorm, not in your input; please report it "
+            "with the command line and the traceback above",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _reader_left() -> int:
+    """`lorm eval ... --json | head`: the reader left, not an error."""
+    import os
+
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0
 
 

@@ -1,8 +1,10 @@
 """``lorm demo``: the shipped fast-walking policy against the reference gait, side by side.
 
-Evaluates the reference gait (the traditional engine, open loop) and the shipped policy on plain
-ground for 1440 control steps (46 s), prints the paper's metrics side by side with the speed-up,
-and writes the plots (paper Figs. 13, 14, 20) and an MP4 of both into one output folder.
+Evaluates the reference gait (the traditional engine, open loop) and the shipped policy for 1440
+control steps (46 s) on the policy's own ground (its evaluation config,
+:func:`lorm.evaluation.runner.evaluation_config`; plain for ``fast-plain``), prints the paper's
+metrics side by side with the speed-up, and writes the plots (paper Figs. 13, 14, 20) and an MP4
+of both into one output folder.
 """
 
 from __future__ import annotations
@@ -22,16 +24,25 @@ from lorm.robot.model import build_model
 from lorm.terrain import TerrainConfig
 from lorm.utils import atomic_write_text
 
+DEFAULT_POLICY = "fast-plain"
 
-def run_demo(out: Path, steps: int = 1440, video: bool = True, policy: str = "fast-plain") -> dict:
+
+def run_demo(
+    out: Path, steps: int = 1440, video: bool = True, policy: str = DEFAULT_POLICY
+) -> dict:
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     try:
         resolve_policy_path(policy)
         have_policy = True
     except FileNotFoundError:
         have_policy = False
+    pol = load_policy(policy) if have_policy else None
+    # The policy's own ground, as it is evaluated everywhere (the reference walks on it too).
+    env_cfg = evaluation_config(pol.env_config) if pol is not None else None
+    ground = env_cfg.terrain if env_cfg is not None else TerrainConfig("plain")
+    servo = env_cfg.servo if env_cfg is not None else "webots"
+    out.mkdir(parents=True, exist_ok=True)
     stages = 2 * steps if have_policy else steps
     results: dict[str, dict] = {}
     rollouts = {}
@@ -40,15 +51,12 @@ def run_demo(out: Path, steps: int = 1440, video: bool = True, policy: str = "fa
     ) as bar:
         bar.set_description("reference gait")
         rollouts["reference"] = evaluate_engine(
-            TerrainConfig("plain"), steps=steps, progress=lambda k: bar.update(1)
+            ground, steps=steps, servo=servo, progress=lambda k: bar.update(1)
         )
         bar.update(steps - bar.n)  # a fall ends the episode early
         results["reference"] = compute_metrics(rollouts["reference"])
-        if have_policy:
-            pol = load_policy(policy)
+        if pol is not None:
             bar.set_description(f"policy {pol.name}")
-            # Plain ground, as the reference and the plots (whatever ground the policy knows).
-            env_cfg = evaluation_config(pol.env_config, terrain=TerrainConfig("plain"))
             rollout, _ = run_episode(
                 pol, env_cfg, steps=steps, seed=0, label=pol.name, progress=lambda k: bar.update(1)
             )
@@ -63,7 +71,7 @@ def run_demo(out: Path, steps: int = 1440, video: bool = True, policy: str = "fa
 
     from lorm.viz.plots import write_all_plots
 
-    model, terrain = build_model(TerrainConfig("plain"))
+    model, terrain = build_model(ground, servo)
     written = []
     for name, rollout in rollouts.items():
         written += write_all_plots(
