@@ -1,0 +1,225 @@
+"""Property-based tests: random and adversarial values (NaN, inf, huge, wrong types and shapes)
+thrown at the config builders, the command line and ``env.step``. Each gives a valid result or
+one clear ``ValueError`` line (exit code 2 on the command line), never another exception, a
+traceback or a NaN in an observation."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import lorm.envs  # noqa: F401  (registers lorm/DarwinOP-v0)
+from lorm.envs.config import (
+    CommandConfig,
+    LormConfig,
+    PushConfig,
+    RandomizationConfig,
+    RewardWeights,
+    config_from_dict,
+)
+from lorm.terrain import TerrainConfig
+from lorm.training import TrainConfig, get_preset
+
+FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+# Adversarial scalars: special floats, huge and tiny numbers, wrong types.
+SCALARS = st.one_of(
+    st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-308, 0, -1, 2**64, True]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.text(max_size=5),
+    st.none(),
+    st.booleans(),
+)
+VALUES = st.one_of(
+    SCALARS,
+    st.lists(SCALARS, max_size=4),
+    st.dictionaries(st.text(max_size=4), SCALARS, max_size=2),
+)
+
+
+def _fields(cls) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def _one_value_error(build) -> object | None:
+    """Run ``build``: a result, or None after one single-line ValueError (any other exception
+    fails the test)."""
+    try:
+        return build()
+    except ValueError as exc:
+        assert str(exc) and "\n" not in str(exc), repr(exc)
+        return None
+
+
+def _tables(cls, extra_values=VALUES):
+    """Random tables of some of ``cls``'s fields (plus an unknown key now and then)."""
+    keys = st.sampled_from([*_fields(cls), "bogus"])
+    return st.dictionaries(keys, extra_values, max_size=4)
+
+
+NESTED = {"terrain": TerrainConfig, "pushes": PushConfig, "command": CommandConfig,
+          "randomization": RandomizationConfig, "rewards": RewardWeights}  # fmt: skip
+
+
+@FAST
+@given(
+    top=_tables(LormConfig),
+    nested=st.dictionaries(
+        st.sampled_from(list(NESTED)),
+        st.one_of(*(_tables(cls) for cls in NESTED.values()), VALUES),
+        max_size=3,
+    ),
+)
+def test_config_from_dict_is_valid_or_one_value_error(top, nested):
+    cfg = _one_value_error(lambda: config_from_dict({**top, **nested}))
+    if cfg is not None:
+        assert isinstance(cfg, LormConfig)
+        assert math.isfinite(cfg.target_speed) and math.isfinite(cfg.action_noise_std)
+        assert all(isinstance(getattr(cfg, n), cls) for n, cls in NESTED.items())
+
+
+@FAST
+@given(cls=st.sampled_from([TerrainConfig, PushConfig, CommandConfig, RandomizationConfig]),
+       data=st.data())  # fmt: skip
+def test_nested_configs_are_valid_or_one_value_error(cls, data):
+    table = data.draw(_tables(cls).map(lambda t: {k: v for k, v in t.items() if k != "bogus"}))
+    _one_value_error(lambda: cls(**table))
+
+
+@FAST
+@given(_tables(TrainConfig))
+def test_training_configs_are_valid_or_one_value_error(overrides):
+    cfg = _one_value_error(lambda: get_preset("fast", **overrides))
+    if cfg is not None:
+        assert 0 < cfg.gamma <= 1 and 0 <= cfg.gae_lambda <= 1 and 0 < cfg.clip_range <= 1
+        assert 0 <= cfg.ent_coef <= 1 and math.isfinite(cfg.learning_rate)
+
+
+@FAST
+@given(st.sampled_from(["target_speed", "l_max", "action_noise_std", "seed", "terrain", "task"]),
+       VALUES)  # fmt: skip
+def test_gym_make_kwargs_are_valid_or_one_value_error(name, value):
+    # Only the config is built here (making the env would build a model for each example).
+    from lorm.envs.config import replace_config
+
+    _one_value_error(lambda: replace_config(LormConfig(), **{name: value}))
+
+
+# --- the command line ---------------------------------------------------------------------------
+class _Reached(BaseException):
+    """The command line accepted its input and started the work (stubbed)."""
+
+
+FLAG_VALUES = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "1e309", "-1", "0", "0.5", "1", "3", "abc", "", "1e3",
+                     "plain", "uneven", "slopes", "x.mp4", "x.png", "run", "--", "-5.5", "999999"]),
+    st.from_regex(r"-?[0-9]{1,4}(\.[0-9]{1,3})?", fullmatch=True),
+)  # fmt: skip
+COMMANDS = {
+    "train": ["--out", "--total-steps", "--seed", "--num-envs", "--task", "--target-speed", "--noise",
+              "--l-max", "--w-imitation", "--push", "--push-axes", "--terrain", "--angle",
+              "--amplitude", "--terrain-seed", "--max-episode-steps", "--checkpoint-every"],
+    "eval": ["--steps", "--seed", "--task", "--target-speed", "--noise", "--push", "--push-fixed",
+             "--terrain", "--angle", "--amplitude", "--mass-scale", "--friction", "--kp-scale",
+             "--video", "--plots", "--servo", "--symmetry"],
+    "render-pose": ["--out", "--x", "--width", "--height", "--terrain", "--angle", "--amplitude"],
+    "experiment": ["--seeds", "--total-steps", "--eval-steps", "--num-envs", "--out"],
+}  # fmt: skip
+FIXED = {"eval": ["fast-plain"], "experiment": ["run", "table4-symmetry"], "train": [],
+         "render-pose": []}  # fmt: skip
+
+
+@st.composite
+def argvs(draw):
+    command = draw(st.sampled_from(list(COMMANDS)))
+    argv = [command, *FIXED[command]]
+    for _ in range(draw(st.integers(0, 4))):
+        argv.append(draw(st.sampled_from(COMMANDS[command])))
+        argv += draw(st.lists(FLAG_VALUES, min_size=0, max_size=2))
+    return argv
+
+
+@pytest.fixture(scope="module")
+def stubbed_cli(tmp_path_factory):
+    """main() with the work replaced by _Reached and the shipped policy loaded once."""
+    import functools
+
+    import lorm.demo
+    import lorm.evaluation.runner
+    import lorm.experiments
+    import lorm.policies
+    import lorm.training
+    import lorm.viz.video
+    from lorm.cli import main
+
+    def reached(*args, **kwargs):
+        raise _Reached
+
+    mp = pytest.MonkeyPatch()
+    for module, name in ((lorm.training, "train"), (lorm.evaluation.runner, "run_episode"),
+                         (lorm.experiments, "run_experiment"), (lorm.viz.video, "render_still")):  # fmt: skip
+        mp.setattr(module, name, reached)
+    mp.setattr(lorm.policies, "load_policy", functools.lru_cache(lorm.policies.load_policy))
+    mp.chdir(tmp_path_factory.mktemp("cli"))
+    yield main
+    mp.undo()
+
+
+@settings(max_examples=80, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(argv=argvs())
+def test_the_command_line_accepts_or_refuses_in_one_line(argv, stubbed_cli, capsys):
+    try:
+        rc = stubbed_cli(argv)
+    except _Reached:
+        capsys.readouterr()
+        return
+    err = capsys.readouterr().err
+    assert "Traceback" not in err, (argv, err)
+    assert rc == 2, (argv, rc, err)
+    lines = [line for line in err.splitlines() if line.strip() and "warning:" not in line]
+    assert len(lines) == 1 and "error:" in lines[0], (argv, err)
+
+
+# --- env.step -----------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make("lorm/DarwinOP-v0")
+    yield e
+    e.close()
+
+
+ACTIONS = st.one_of(
+    st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=12, max_size=12),
+    st.lists(st.floats(-1e6, 1e6), min_size=12, max_size=12),
+    st.lists(st.floats(-1, 1), min_size=0, max_size=14),
+    st.lists(SCALARS, min_size=12, max_size=12),
+    SCALARS,
+)
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
+@given(actions=st.lists(ACTIONS, min_size=1, max_size=3), seed=st.integers(0, 2**16))
+def test_env_step_is_finite_or_one_value_error(actions, seed, env):
+    obs, _ = env.reset(seed=seed)
+    assert np.all(np.isfinite(obs))
+    for action in actions:
+        try:
+            result = env.step(action)
+        except ValueError as exc:
+            assert str(exc), repr(exc)
+            continue
+        obs, reward, terminated, truncated, info = result
+        assert obs.shape == env.observation_space.shape
+        assert np.all(np.isfinite(obs)), (action, obs)
+        assert math.isfinite(reward)
+        if terminated or truncated:
+            break
