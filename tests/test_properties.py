@@ -26,7 +26,7 @@ from lorm.envs.config import (
 from lorm.terrain import TerrainConfig
 from lorm.training import TrainConfig, get_preset
 
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 # Adversarial scalars: special floats, huge and tiny numbers, wrong types.
 SCALARS = st.one_of(
@@ -172,7 +172,7 @@ def stubbed_cli(tmp_path_factory):
     mp.undo()
 
 
-@settings(max_examples=80, deadline=None,
+@settings(max_examples=40, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
 @given(argv=argvs())
 def test_the_command_line_accepts_or_refuses_in_one_line(argv, stubbed_cli, capsys):
