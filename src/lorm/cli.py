@@ -33,10 +33,11 @@ class CliError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with its errors on one line (the usage is one ``--help`` away)."""
+    """argparse with its errors on one line, ``lorm: error: ...`` like every other error (the
+    usage is one ``--help`` away)."""
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {_one_line(message)} (see {self.prog} --help)\n")
+        self.exit(2, f"lorm: error: {_one_line(message)} (see {self.prog} --help)\n")
 
 
 def _one_line(text) -> str:
