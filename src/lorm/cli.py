@@ -621,11 +621,8 @@ def policy_eval_config(args, policy):
     from lorm.evaluation.runner import evaluation_config
 
     trained = policy.env_config
-    base = evaluation_config(
-        trained, action_noise_std=getattr(args, "noise", None) or 0.0,
-        **_command_changes(args, trained), **_robot_changes(args),
-    )  # fmt: skip
-    return _env_config_from_args(args, base)
+    base = evaluation_config(trained, **_command_changes(args, trained), **_robot_changes(args))
+    return _env_config_from_args(args, base)  # --noise and the other env flags, checked there
 
 
 def evaluate_policy_cli(args):
