@@ -90,7 +90,7 @@ def test_eval_of_a_checkpoint_folder_and_commands(command_run, tmp_path, capsys)
                "--plots", str(plots)])  # fmt: skip
     assert rc == 0
     m = json.loads(capsys.readouterr().out)
-    assert m["command"] is None and (plots / "command_tracking.png").exists()
+    assert m["command"] is None and len(list(plots.glob("*command_tracking.png"))) == 1
 
 
 @pytest.mark.parametrize(

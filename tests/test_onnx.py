@@ -158,7 +158,12 @@ def test_eval_of_the_export_matches_the_zip(exported, capsys):
     assert abs(zip_m.pop("forward_distance_m") - onnx_m.pop("forward_distance_m")) < 1e-4
     assert zip_m.keys() == onnx_m.keys()
     for key, value in zip_m.items():
-        if isinstance(value, float):
+        # The walks agree to 1e-4 m over ~0.1 m: ratios of lengths to 1e-3, angles to 1e-3 rad.
+        if key == "relative_deviation":
+            assert onnx_m[key] == pytest.approx(value, abs=1e-3), key
+        elif key.endswith("_deg"):
+            assert onnx_m[key] == pytest.approx(value, abs=0.06), key
+        elif isinstance(value, float):
             assert onnx_m[key] == pytest.approx(value, rel=1e-3, abs=1e-4), key
         else:
             assert onnx_m[key] == value, key

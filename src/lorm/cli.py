@@ -1088,12 +1088,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--rollout", metavar="FILE.npz", help="replay a recorded episode instead "
                    "(lorm eval --save-rollout FILE.npz)")  # fmt: skip
-    p.add_argument(
-        "--terrain", help=f"terrain: {', '.join(TERRAINS)} (default: the policy's or rollout's)"
-    )
-    p.add_argument("--angle", type=float, default=0.1, help="slope angle [rad] (default 0.1)")
-    p.add_argument("--amplitude", type=float, default=0.02, help="uneven ground height [m]")
-    p.add_argument("--terrain-seed", type=int, default=0, help="uneven ground seed (default 0)")
+    _add_terrain_args(p, default=None)  # the policy's or the rollout's ground unless given
     p.add_argument(
         "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
         help="commanded policies: the starting v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left "

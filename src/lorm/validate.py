@@ -18,6 +18,16 @@ def is_number(value) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
+def is_finite(value) -> bool:
+    """A real number (not a bool) that is finite as a float (a huge int is not)."""
+    if not is_number(value):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def is_integer(value) -> bool:
     """An integer (int, numpy integer), not a bool."""
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
@@ -36,7 +46,7 @@ def number(
     where = _interval(lo, hi, lo_open, hi_open) + (f" {unit}" if unit else "")
     if not is_number(value):
         raise ValueError(f"{name} must be a number in {where}; got {value!r}")
-    v = float(value)
+    v = float(value) if is_finite(value) else math.inf
     ok = math.isfinite(v) and (lo < v if lo_open else lo <= v) and (v < hi if hi_open else v <= hi)
     if not ok:
         raise ValueError(f"{name} must be a finite number in {where}; got {value!r}")

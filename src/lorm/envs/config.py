@@ -15,7 +15,16 @@ import numpy as np
 from lorm.robot.servo import SERVO_MODELS
 from lorm.symmetry import MIRROR_MODES
 from lorm.terrain import TerrainConfig
-from lorm.validate import check_keys, flag, integer, is_integer, is_number, nested, number
+from lorm.validate import (
+    check_keys,
+    flag,
+    integer,
+    is_finite,
+    is_integer,
+    is_number,
+    nested,
+    number,
+)
 
 TASKS = ("fast", "track", "command")
 SYMMETRY_MODES = ("none", "reference", "reference+state-action")
@@ -64,7 +73,7 @@ class PushConfig:
             )
         for name in ("force_x", "force_y"):
             force = getattr(self, name)
-            if not is_number(force) or not np.isfinite(force) or abs(force) > 1000:
+            if not is_finite(force) or abs(force) > 1000:
                 raise ValueError(
                     f"pushes.{name} must be a finite force in [-1000, 1000] N; got {force!r}"
                 )
@@ -103,7 +112,7 @@ def _range(obj, name: str, lo: float, hi: float, prefix: str = "") -> None:
     """A (low, high) field: finite, low <= high, both inside [lo, hi]."""
     _tuple(obj, name, 2, prefix)
     a, b = getattr(obj, name)
-    if not all(is_number(v) and np.isfinite(v) for v in (a, b)):
+    if not all(is_finite(v) for v in (a, b)):
         raise ValueError(f"{prefix}{name} must be two finite numbers; got {(a, b)!r}")
     if not lo <= a <= b <= hi:
         raise ValueError(
@@ -189,7 +198,7 @@ class CommandConfig:
                 f"1 <= min <= max; got {self.resample_min!r}, {self.resample_max!r}"
             )
         _tuple(self, "fixed", 3, "command.")
-        if self.fixed is not None and not all(is_number(v) and np.isfinite(v) for v in self.fixed):
+        if self.fixed is not None and not all(is_finite(v) for v in self.fixed):
             raise ValueError(f"command.fixed must be 3 finite numbers; got {self.fixed!r}")
         if self.fixed is not None:
             _command_in_limits("command.fixed", self.fixed)
@@ -200,7 +209,7 @@ class CommandConfig:
         object.__setattr__(self, "schedule", rows)
         if not schedule_ok or rows:
             if not schedule_ok or any(
-                len(r) != 4 or not all(is_number(v) and np.isfinite(v) for v in r) for r in rows
+                len(r) != 4 or not all(is_finite(v) for v in r) for r in rows
             ):
                 raise ValueError("command.schedule rows must be 4 finite numbers: t, v_x, v_y, ω_z")
             for r in rows:
@@ -349,7 +358,7 @@ class LormConfig:
             if not is_number(value):
                 raise ValueError(f"{name} must be a number; got {value!r}")
             low = ">= 0" if allow_zero else "> 0"
-            if not (np.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+            if not (is_finite(value) and (value >= 0 if allow_zero else value > 0)):
                 raise ValueError(f"{name} must be a finite number {low}; got {value!r}")
             if value > at_most:
                 raise ValueError(f"{name} must be {low} and <= {at_most:g}; got {value!r}")

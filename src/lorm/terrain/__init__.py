@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lorm.validate import integer, is_number
+from lorm.validate import integer, is_finite, is_number
 
 X_MIN, X_MAX = -2.0, 38.0  # terrain extent along the walking direction [m]
 HALF_WIDTH = 5.0  # terrain half-width [m]
@@ -47,7 +47,7 @@ class TerrainConfig:
             raise ValueError(f"unknown terrain {self.name!r}; valid choices: {', '.join(TERRAINS)}")
         if not is_number(self.angle) or not 0.0 <= self.angle < MAX_ANGLE:
             raise ValueError(f"terrain angle must be in [0, {MAX_ANGLE}) rad, got {self.angle!r}")
-        if not is_number(self.amplitude) or not np.isfinite(self.amplitude) or self.amplitude > 0.2:
+        if not is_finite(self.amplitude) or self.amplitude > 0.2:
             raise ValueError(f"terrain amplitude must be in [0, 0.2] m, got {self.amplitude!r}")
         if self.amplitude < 0.0:
             raise ValueError(f"terrain amplitude must be >= 0 m, got {self.amplitude}")

@@ -464,9 +464,30 @@ class LiveViewer:
             if time.monotonic() > deadline:
                 self._handle.close()
                 raise RuntimeError(f"the web viewer did not start within {timeout:g} s")
+        self._wait_listening(deadline)
         self._thread = threading.Thread(target=self._loop, name="lorm-view-sim", daemon=True)
         self._thread.start()
         return self.url
+
+    def _wait_listening(self, deadline: float) -> None:
+        """The server reports its port when bound, a moment before it accepts connections: wait
+        until a connection to it succeeds, so the URL works when ``start`` returns."""
+        import socket
+
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "") else self.host
+        host = "::1" if host == "::" else host
+        while True:
+            try:
+                with socket.create_connection((host, self.port), timeout=1.0):
+                    return
+            except OSError:
+                if time.monotonic() > deadline:
+                    self._handle.close()
+                    raise RuntimeError(
+                        f"the web viewer bound {self.host}:{self.port} but does not accept "
+                        "connections"
+                    ) from None
+                time.sleep(0.05)
 
     def set_command(self, command: tuple[float, float, float]) -> None:
         """Hold ``command`` (v_x, v_y, ω_z), clamped to the policy's training ranges."""
