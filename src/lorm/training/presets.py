@@ -82,7 +82,9 @@ class TrainConfig:
                 )
 
         if not is_number(self.learning_rate) or not 0 < self.learning_rate < 1:
-            raise ValueError(f"training option learning_rate must be in (0, 1); got {self.learning_rate!r}")
+            raise ValueError(
+                f"training option learning_rate must be in (0, 1); got {self.learning_rate!r}"
+            )
         in_range("gamma", 0.0, 1.0, lo_open=True)
         in_range("gae_lambda", 0.0, 1.0)
         in_range("clip_range", 0.0, 1.0, lo_open=True)
