@@ -111,6 +111,8 @@ def _tuple(obj, name: str, length: int | None = None, prefix: str = "") -> None:
 def _range(obj, name: str, lo: float, hi: float, prefix: str = "") -> None:
     """A (low, high) field: finite, low <= high, both inside [lo, hi]."""
     _tuple(obj, name, 2, prefix)
+    if getattr(obj, name) is None:
+        raise ValueError(f"{prefix}{name} must be two numbers (low, high); got None")
     a, b = getattr(obj, name)
     if not all(is_finite(v) for v in (a, b)):
         raise ValueError(f"{prefix}{name} must be two finite numbers; got {(a, b)!r}")

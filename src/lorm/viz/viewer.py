@@ -560,10 +560,13 @@ class LiveViewer:
         """Stop the simulation loop and the web server (idempotent)."""
         self._stop.set()
         if self._thread is not None:
-            self._thread.join(timeout=10)
+            self._thread.join(timeout=5)
             self._thread = None
-        elif self._handle is not None:
-            self._handle.close()
+        if self._handle is not None:  # closed by the loop, unless it is stuck in a viewer call
+            try:
+                self._handle.close()
+            except BaseException:  # noqa: BLE001 - closed already by the loop
+                pass
         self._handle = None
         if self._error is not None:
             error, self._error = self._error, None
