@@ -16,12 +16,12 @@ from __future__ import annotations
 import argparse
 import json
 
+from lorm.evaluation.engine import evaluate_engine
 from lorm.evaluation.metrics import aggregate, compute_metrics
 from lorm.evaluation.runner import run_episode
 from lorm.experiments.registry import ROBUSTNESS_CONDITIONS
 from lorm.experiments.runner import condition_config
 from lorm.policies import load_policy, shipped_policies
-from lorm.reference.record import evaluate_engine
 
 CONDITIONS = {c.label: c for c in ROBUSTNESS_CONDITIONS}
 

@@ -152,7 +152,7 @@ def step_table(rows: list[tuple[str, str, float, str, dict]]) -> str:
 
 
 def walk_engine(servo: str, timestep: float, steps: int = 1440) -> dict:
-    """The gait engine open loop on plain ground, as lorm.reference.record.evaluate_engine does."""
+    """The gait engine open loop on plain ground, as lorm.evaluation.engine.evaluate_engine does."""
     walker = EngineWalker(None, servo, timestep=timestep)
     rec = RolloutRecorder(walker.index.joint_qpos)
     rec.record(walker.data.qpos, walker.data.qvel, np.zeros(3))

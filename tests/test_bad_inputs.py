@@ -378,6 +378,7 @@ def empty_cwd(tmp_path, monkeypatch, tiny_policy_files):
         raise AssertionError("a bad input reached the work")
 
     import lorm.demo
+    import lorm.evaluation.engine
     import lorm.evaluation.runner
     import lorm.experiments
     import lorm.export
@@ -390,7 +391,7 @@ def empty_cwd(tmp_path, monkeypatch, tiny_policy_files):
     for module, name in (
         (lorm.training, "train"), (lorm.evaluation.runner, "run_episode"),
         (lorm.demo, "run_demo"), (lorm.experiments, "run_experiment"),
-        (lorm.reference.record, "evaluate_engine"), (lorm.reference.record, "record_reference"),
+        (lorm.evaluation.engine, "evaluate_engine"), (lorm.reference.record, "record_reference"),
         (lorm.reference.commanded, "record_reference_grid"), (lorm.viz.video, "render_still"),
         (lorm.export, "export_run"), (lorm.export_onnx, "export_onnx"),
     ):  # fmt: skip

@@ -14,9 +14,10 @@ from gymnasium.utils.env_checker import check_env
 
 import lorm.envs  # noqa: F401  (registers lorm/DarwinOP-v0)
 from lorm.envs import ENV_ID, LormConfig, LormEnv, PushConfig, RewardWeights
-from lorm.envs.core import OBSERVATION_STRUCTURE, TERMINATION_CAUSES
+from lorm.envs.core import OBSERVATION_STRUCTURE
 from lorm.robot.constants import CONTROLLED_INDEX, DEG, HALF_PHASES, NUM_PHASES
 from lorm.symmetry import mirror_action, mirror_state
+from lorm.termination import TERMINATION_CAUSES
 from lorm.terrain import TerrainConfig
 
 ES = OBSERVATION_STRUCTURE["env_state"]

@@ -136,3 +136,14 @@ def test_record_reference_reproduces_shipped_file(ref):
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(rec, name), getattr(ref, name), err_msg=name)
     assert dict(rec.metadata, format_version=FORMAT_VERSION) == ref.metadata
+
+
+def test_the_reference_does_not_depend_on_the_evaluation():
+    """lorm.reference is below lorm.evaluation: importing it loads no evaluation module."""
+    import subprocess
+    import sys
+
+    code = ("import sys, lorm.reference.record, lorm.reference.commanded, lorm.reference.motion; "
+            "print([m for m in sys.modules if m.startswith('lorm.evaluation')])")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

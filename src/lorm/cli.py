@@ -216,8 +216,8 @@ def cmd_reference(args) -> None:
         print(f"wrote {out} ({grid.states.shape[0] * grid.states.shape[1] * grid.states.shape[2]} "
               f"cycles, robot checksum {grid.metadata['robot_checksum']})")  # fmt: skip
     elif args.action == "eval":
+        from lorm.evaluation.engine import evaluate_engine
         from lorm.evaluation.metrics import compute_metrics
-        from lorm.reference.record import evaluate_engine
 
         rollout = evaluate_engine(
             _terrain(args),

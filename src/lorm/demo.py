@@ -16,10 +16,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from lorm.evaluation.engine import evaluate_engine
 from lorm.evaluation.metrics import compute_metrics, format_table
 from lorm.evaluation.runner import evaluation_config, run_episode
 from lorm.policies import load_policy, resolve_policy_path
-from lorm.reference.record import evaluate_engine
 from lorm.robot.model import build_model
 from lorm.terrain import TerrainConfig
 from lorm.utils import atomic_write_text

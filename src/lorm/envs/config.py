@@ -14,6 +14,7 @@ import numpy as np
 
 from lorm.robot.servo import SERVO_MODELS
 from lorm.symmetry import MIRROR_MODES
+from lorm.termination import COM_HEIGHT_LIMIT, TILT_LIMIT_DEG
 from lorm.terrain import TerrainConfig
 from lorm.validate import (
     check_keys,
@@ -337,8 +338,8 @@ class LormConfig:
     action_scale: float = 0.5  # [rad] a policy output of +-1 is a bias of +-action_scale
     rewards: RewardWeights = field(default_factory=RewardWeights)
     heading_penalty_deg: float = 20.0  # [deg] Eq. 22 band
-    com_height_limit: float = 0.12  # [m] H_limit of Eq. 28, centre of mass above the ground
-    tilt_limit_deg: float = 45.0  # [deg] Eq. 28 roll and pitch limit
+    com_height_limit: float = COM_HEIGHT_LIMIT  # [m] H_limit of Eq. 28 (lorm.termination)
+    tilt_limit_deg: float = TILT_LIMIT_DEG  # [deg] Eq. 28 roll and pitch limit
     heading_limit_deg: float = 60.0  # [deg] ends the episode when the heading leaves +-this
     max_episode_steps: int = 1000  # [control steps] T_limit of Eq. 28 (truncation)
     pushes: PushConfig = field(default_factory=PushConfig)

@@ -25,6 +25,7 @@ from lorm.robot.constants import (
 from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
 from lorm.robot.state import robot_state, wrap_angle
 from lorm.symmetry import COMMAND_MIRROR_SIGN, STATE_DIM, STATE_LAYOUT, mirror_state
+from lorm.termination import termination_causes
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
 COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
@@ -57,7 +58,7 @@ OBSERVATION_STRUCTURE: dict[str, slice] = {
     "phase": slice(2 * STATE_DIM, OBS_DIM),
 }
 
-TERMINATION_CAUSES = ("none", "com_height", "tilt", "heading", "diverged")
+# TERMINATION_CAUSES: lorm.termination (the one rule, also the reference recorder's)
 MAX_JOINT_SPEED = 1e3  # [rad/s] beyond this the simulation is treated as diverged
 # Stages computed at the new state after a step or reset: the feet and centre of mass need the
 # position stage; the velocity stage on top costs nothing, since a persistent batch's next step
@@ -482,14 +483,10 @@ class LormBatch:
         com = self.subtree_com[:, self.index.torso]
         com_height = com[:, 2] - self.ground_height(com[:, 0], com[:, 1], slice(None))
         euler = self.state[:, 3:6]
-        cause = np.zeros(self.num_envs, dtype=np.int64)
-        cause[np.abs(euler[:, 2]) > np.radians(cfg.heading_limit_deg)] = TERMINATION_CAUSES.index(
-            "heading"
-        )
-        tilt = np.abs(euler[:, :2]).max(axis=1) > np.radians(cfg.tilt_limit_deg)
-        cause[tilt] = TERMINATION_CAUSES.index("tilt")
-        cause[com_height < cfg.com_height_limit] = TERMINATION_CAUSES.index("com_height")
-        cause[diverged] = TERMINATION_CAUSES.index("diverged")
+        cause = termination_causes(
+            com_height, euler, diverged, cfg.com_height_limit, cfg.tilt_limit_deg,
+            cfg.heading_limit_deg,
+        )  # fmt: skip
         terminated = cause > 0
         truncated = (self.steps >= cfg.max_episode_steps) & ~terminated
 

@@ -9,8 +9,9 @@ import gymnasium as gym
 import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, replace_config
-from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, TERMINATION_CAUSES, LormBatch
+from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, LormBatch
 from lorm.reference.motion import ReferenceMotion
+from lorm.termination import TERMINATION_CAUSES
 
 
 class LormEnv(gym.Env):

@@ -8,10 +8,11 @@ from collections.abc import Callable
 import numpy as np
 
 from lorm.envs.config import LormConfig
-from lorm.envs.core import TERMINATION_CAUSES, LormBatch
+from lorm.envs.core import LormBatch
 from lorm.evaluation.rollout import ARRAY_FIELDS, Rollout
 from lorm.robot.constants import CONTROL_DT
 from lorm.robot.state import quat_to_euler
+from lorm.termination import TERMINATION_CAUSES
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]  # (N, 71 or 74) observations -> (N, 12) actions
 

@@ -7,13 +7,10 @@ physics steps, as the ROBOTIS framework does. Its gyro balance reads the torso a
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
-from lorm.evaluation.rollout import Rollout
-from lorm.evaluation.runner import RolloutRecorder
 from lorm.gait import GaitParams, WalkingEngine
 from lorm.reference.motion import ReferenceMotion
 from lorm.robot.constants import CONTROL_DT, NUM_PHASES
@@ -25,6 +22,7 @@ from lorm.robot.model import (
     robot_checksum,
 )
 from lorm.robot.state import quat_to_euler, robot_state, wrap_angle
+from lorm.termination import COM_HEIGHT_LIMIT, TILT_LIMIT_DEG, termination_causes
 from lorm.terrain import TerrainConfig
 
 ENGINE_TICK = 0.008  # [s] FACTS §4a TIME_UNIT
@@ -85,41 +83,18 @@ class EngineWalker:
             d.subtree_com[self.index.torso][None], ground,
         )[0]  # fmt: skip
 
-    def fallen(self, com_height_limit: float = 0.12, tilt_limit_deg: float = 45.0) -> bool:
+    def fallen(
+        self, com_height_limit: float = COM_HEIGHT_LIMIT, tilt_limit_deg: float = TILT_LIMIT_DEG
+    ) -> bool:
+        """The env's termination rule (:mod:`lorm.termination`) without the heading limit."""
         d = self.data
         com = d.subtree_com[self.index.torso]
-        euler = quat_to_euler(d.qpos[3:7])
-        low = com[2] - float(self.terrain.height(com[0:1], com[1:2])[0]) < com_height_limit
-        return bool(low or np.abs(euler[:2]).max() > np.radians(tilt_limit_deg)) or not np.all(
-            np.isfinite(d.qpos)
+        height = com[2:3] - self.terrain.height(com[0:1], com[1:2])
+        euler = quat_to_euler(d.qpos[3:7])[None]
+        diverged = np.array([not np.all(np.isfinite(d.qpos))])
+        return bool(
+            termination_causes(height, euler, diverged, com_height_limit, tilt_limit_deg)[0]
         )
-
-
-def evaluate_engine(
-    terrain: TerrainConfig | None = None,
-    steps: int = 1440,
-    servo: str = "webots",
-    params: GaitParams | None = None,
-    heading_feedback: bool = False,
-    progress: Callable[[int], None] | None = None,
-) -> Rollout:
-    """Walk the engine open loop for ``steps`` control steps (stopping at a fall) and record it."""
-    walker = EngineWalker(terrain, servo, params, heading_feedback)
-    rec = RolloutRecorder(walker.index.joint_qpos)
-    rec.record(walker.data.qpos, walker.data.qvel, np.zeros(3))
-    fall_step = None
-    for k in range(1, steps + 1):
-        walker.step()
-        rec.record(walker.data.qpos, walker.data.qvel, np.zeros(3))
-        if progress is not None:
-            progress(k)
-        if walker.fallen():
-            fall_step = k
-            break
-    return rec.rollout(
-        terrain=(terrain or TerrainConfig()).name, seed=None, target_speed_mps=None,
-        fall_step=fall_step, policy="reference",
-    )  # fmt: skip
 
 
 def _yaw_rotate(qpos: np.ndarray, qvel: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
