@@ -735,10 +735,17 @@ def cmd_view(args) -> None:
     url = viewer.start()
     keys = "arrows: v_x / ω_z, A/D: v_y, space: stop, " if scene.commanded else ""
     print(f"lorm view: {what} at {url} ({keys}R: restart; Ctrl-C to quit)", flush=True)
+    import signal
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C is ours, not the viewer's
     try:
         viewer.wait()
     except KeyboardInterrupt:
-        print("lorm view: stopped", file=sys.stderr)
+        import os
+
+        print("lorm view: stopped", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(0)  # Studio's server threads need not end at once; nothing is left to write
 
 
 def cmd_policies(args) -> None:

@@ -551,10 +551,18 @@ class LiveViewer:
         try:
             while not self._stop.wait(0.2):
                 pass
-        except KeyboardInterrupt:
-            self.stop()
+        except KeyboardInterrupt:  # stop, but not for longer than 5 s: Studio's threads may hang
+            stopper = threading.Thread(target=self._stop_quietly, daemon=True)
+            stopper.start()
+            stopper.join(timeout=5)
             raise
         self.stop()
+
+    def _stop_quietly(self) -> None:
+        try:
+            self.stop()
+        except BaseException:  # noqa: BLE001 - on the way out after Ctrl-C
+            pass
 
     def stop(self) -> None:
         """Stop the simulation loop and the web server (idempotent)."""
