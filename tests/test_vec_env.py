@@ -169,3 +169,46 @@ def test_unseeded_resets_differ_and_stagger():
     assert len(set(vec.sim.phase.tolist())) > 1
     assert len(set(vec.sim.steps.tolist())) > 1
     assert np.all((vec.sim.steps >= 0) & (vec.sim.steps < 1000))
+
+
+def test_get_state_set_state_continues_bit_identically(tmp_path):
+    """A fresh env given a running env's state (through an .npz file, as a checkpoint holds it)
+    takes the same next steps: simulation state, randomized model, commands, pushes, latency,
+    observation noise and every generator."""
+    import tomllib
+    from pathlib import Path
+
+    from lorm.envs.config import config_from_dict
+
+    walk = tomllib.loads((Path(__file__).parents[1] / "examples/walk.toml").read_text())["env"]
+    walk.update(max_episode_steps=25)
+    walk["randomization"]["ramp_steps"] = 100
+    walk["command"].update(resample_min=5, resample_max=10)
+    walk["pushes"].update(interval=7, duration=2, start=3)
+    actions = np.random.default_rng(7).uniform(-1, 1, size=(40, N, 12))
+    states = []
+    for cfg in (CFG, config_from_dict(walk)):
+        envs = [LormVecEnv(cfg, num_envs=N, nthread=1, stagger=True) for _ in range(2)]
+        envs[0].seed(SEED)
+        envs[0].reset()
+        for k, a in enumerate(actions[:20]):
+            envs[0].set_curriculum_steps(k * N)
+            envs[0].step(a)
+        states.append(envs[0].get_state())
+        np.savez(tmp_path / "state.npz", **states[-1])
+        envs[1].seed(SEED + 1)  # dropped by set_state
+        with np.load(tmp_path / "state.npz") as z:
+            envs[1].set_state(dict(z))
+        resets = 0
+        for a in actions[20:]:
+            (o0, r0, d0, i0), (o1, r1, d1, i1) = (env.step(a) for env in envs)
+            np.testing.assert_array_equal(o0, o1)
+            np.testing.assert_array_equal(r0, r1)
+            np.testing.assert_array_equal(d0, d1)
+            assert [i["termination"] for i in i0] == [i["termination"] for i in i1]
+            resets += int(d0.sum())
+        assert resets > 0  # the restored generators drew new episodes too
+    with pytest.raises(ValueError, match="env state: mj_state has shape"):
+        LormVecEnv(CFG, num_envs=N + 1, nthread=1).set_state(states[0])
+    with pytest.raises(ValueError, match="randomized field model.actuator_biasprm is not"):
+        LormVecEnv(CFG, num_envs=N, nthread=1).set_state(states[1])

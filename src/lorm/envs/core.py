@@ -7,6 +7,8 @@ random generator, so simulation i of a batch behaves exactly like a single env w
 
 from __future__ import annotations
 
+import json
+
 import mujoco
 import mujoco.batch
 import numpy as np
@@ -63,6 +65,16 @@ MAX_JOINT_SPEED = 1e3  # [rad/s] beyond this the simulation is treated as diverg
 # position stage; the velocity stage on top costs nothing, since a persistent batch's next step
 # starts from it (mj_step2) rather than recomputing it.
 _END_STAGE = mujoco.mjtStage.mjSTAGE_VEL
+
+
+# Per-simulation arrays that, with the MuJoCo state rows, the randomized model fields and the
+# generators, make up a batch's state between steps (LormBatch.get_state); task "command" adds
+# COMMAND_STATE.
+BATCH_STATE = ("phase", "steps", "prev_x", "push", "state", "terrain_id", "latency", "prev_targets")
+COMMAND_STATE = (
+    "command", "heading_cmd", "next_resample", "hist_xy", "hist_yaw", "yaw_unwrapped", "body_vel",
+    "cycle_vx", "ref_states", "ref_actions", "ref_qpos", "ref_qvel", "ref_obs",
+)  # fmt: skip
 
 
 def load_env_reference(config: LormConfig) -> ReferenceMotion:
@@ -257,6 +269,61 @@ class LormBatch:
         self.hist_xy[rows, slot] = self.qpos[:, 0:2]
         self.hist_yaw[rows, slot] = self.yaw_unwrapped
         return forward
+
+    # --- state, for checkpoints --------------------------------------------------------------
+    def _state_names(self) -> tuple[str, ...]:
+        return BATCH_STATE + (COMMAND_STATE if self.commanded else ())
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """Everything the next steps depend on, as plain arrays (np.savez writes them without
+        pickle): MuJoCo's state rows (``mjSTATE_INTEGRATION``: time, qpos, qvel, act, warm start,
+        ctrl, applied forces...), the randomized model fields, the per-simulation arrays of
+        BATCH_STATE (and COMMAND_STATE), the curriculum's sample count and each simulation's
+        generator state (JSON text). :meth:`set_state` on a batch of the same config continues
+        bit-identically."""
+        out = {"mj_state": self.batch.state.copy()}
+        if self.randomizer is not None:
+            out.update({f"model.{k}": v.copy() for k, v in self.randomizer.fields.items()})
+        out.update({name: getattr(self, name).copy() for name in self._state_names()})
+        steps = -1 if self.curriculum_steps is None else self.curriculum_steps
+        out["curriculum_steps"] = np.array(steps, dtype=np.int64)
+        out["rngs"] = np.array(json.dumps([r.bit_generator.state for r in self.rngs]))
+        return out
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Restore a state from :meth:`get_state`; ValueError naming the first field that is
+        missing or does not fit this batch (another config or number of simulations)."""
+        model_fields = self.randomizer.fields if self.randomizer is not None else {}
+        expected = {"mj_state": self.batch.state}
+        expected.update({f"model.{k}": v for k, v in model_fields.items()})
+        expected.update({name: getattr(self, name) for name in self._state_names()})
+        extra = sorted(k for k in state if k.startswith("model.") and k not in expected)
+        if extra:
+            raise ValueError(f"env state: randomized field {extra[0]} is not randomized here")
+        for key, current in expected.items():
+            if key not in state:
+                raise ValueError(f"env state: {key} is missing")
+            if np.shape(state[key]) != current.shape:
+                raise ValueError(
+                    f"env state: {key} has shape {np.shape(state[key])}, this env {current.shape}"
+                )
+        rngs = json.loads(str(state["rngs"]))
+        if len(rngs) != self.num_envs:
+            raise ValueError(f"env state: {len(rngs)} generators for {self.num_envs} simulations")
+        for key, field in model_fields.items():
+            field[...] = state[f"model.{key}"]
+        if "body_mass" in model_fields:  # derived masses and inertias, as after a draw
+            self.batch.set_const()
+        self.batch.state[...] = state["mj_state"]
+        for name in self._state_names():
+            current = getattr(self, name)
+            setattr(self, name, np.array(state[name], dtype=current.dtype))
+        steps = int(state["curriculum_steps"])
+        self.curriculum_steps = None if steps < 0 else steps
+        for rng, saved in zip(self.rngs, rngs, strict=True):
+            rng.bit_generator.state = saved
+        # The positions and velocities a step ends with (stage _END_STAGE), where the next starts.
+        self.batch.forward(stage=_END_STAGE)
 
     # --- seeding and reset ------------------------------------------------------------------
     def seed(self, ids: np.ndarray, seeds: list[int | None]) -> None:

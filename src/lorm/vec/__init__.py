@@ -85,6 +85,16 @@ class LormVecEnv(VecEnv):
         self.step_seconds += time.perf_counter() - start
         return obs, reward.astype(np.float32), done, infos
 
+    def get_state(self) -> dict[str, np.ndarray]:
+        """The simulations' state between steps (:meth:`lorm.envs.core.LormBatch.get_state`)."""
+        return self.sim.get_state()
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from a :meth:`get_state`: the next step is the one the saved env would have
+        taken (no reset; pending seeds are dropped)."""
+        self.sim.set_state(state)
+        self._seeds = [None] * self.num_envs
+
     def set_curriculum_steps(self, steps: int) -> None:
         """Training samples so far: drives the randomization curriculum (ramp_steps)."""
         self.sim.curriculum_steps = int(steps)
