@@ -229,6 +229,8 @@ def test_a_second_writer_and_leftovers_are_refused(tmp_path):
 
 
 def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
+    from lorm.training.train import RESUME_FILES, checkpoint_ok
+
     run = tmp_path / "run"
     cfg = get_preset("fast", total_steps=3072, num_envs=8, n_steps=128, batch_size=512,
                      checkpoint_every=1024)  # fmt: skip
@@ -238,9 +240,16 @@ def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
     warnings = []
     back, path = latest_checkpoint(run, warn=warnings.append)
     assert back < steps and "damaged" in warnings[0]
+    first = run / "checkpoints" / f"{1024:012d}"
+    (first / RESUME_FILES[0]).unlink()  # half the continuation state: damaged too
+    assert not checkpoint_ok(first)
+    for name in RESUME_FILES:  # a checkpoint of an older lorm: resumes, not identically
+        (path / name).unlink(missing_ok=True)
+    assert checkpoint_ok(path)
     longer = dataclasses.replace(cfg, total_steps=4096)
     train(ENV, longer, run, resume=True, quiet=True, warn=warnings.append)
     assert latest_checkpoint(run)[0] >= 4096
+    assert "holds no simulation state" in warnings[-1] and "not identically" in warnings[-1]
 
 
 def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
@@ -266,3 +275,71 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     assert "checkpoint saved" in err and "--resume" in err
     steps, _ = latest_checkpoint(run)
     assert steps >= 2048  # not the first checkpoint (20,000) nor the interval's: the signal's
+
+
+def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path):
+    """Issue 13: a run killed (os._exit in its eval hook: right after the checkpoint at 2,048 of
+    4,096 samples, in another process) and resumed ends with the uninterrupted run's policy,
+    optimizer and normalisation, bit for bit, and with its learning curve."""
+    import os
+    import subprocess
+    import sys
+
+    import torch
+    from stable_baselines3 import PPO
+
+    from lorm.training.train import RESUME_FILES
+
+    env = LormConfig(action_noise_std=0.01, max_episode_steps=100)
+    opts = dict(num_envs=8, n_steps=64, batch_size=512, total_steps=4096, checkpoint_every=1024,
+                seed=4)  # fmt: skip
+    cfg = get_preset("fast", **opts)
+    train(env, cfg, tmp_path / "whole", quiet=True)
+    run = tmp_path / "killed"
+    script = (
+        "import os\n"
+        "from lorm.envs.config import LormConfig\n"
+        "from lorm.training import get_preset, train\n"
+        "def hook(run_dir, steps):\n"
+        "    if steps == 2048:\n"
+        "        os._exit(9)\n"
+        "train(LormConfig(action_noise_std=0.01, max_episode_steps=100), "
+        f"get_preset('fast', **{opts!r}), {str(run)!r}, quiet=True, eval_hook=hook)\n"
+    )
+    env_vars = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    done = subprocess.run([sys.executable, "-c", script], env=env_vars, capture_output=True)
+    assert done.returncode == 9, done.stderr.decode()
+    steps, ckpt = latest_checkpoint(run)
+    assert steps == 2048 and all((ckpt / name).exists() for name in RESUME_FILES)
+    warnings = []
+    train(env, cfg, run, resume=True, quiet=True, warn=warnings.append)
+    assert warnings == []
+
+    def final(folder):
+        _, ckpt = latest_checkpoint(folder)
+        model = PPO.load(ckpt / "model.zip", device="cpu")
+        with np.load(ckpt / "obs_norm.npz") as z:
+            norm = {k: z[k] for k in z.files}
+        return model, norm
+
+    (whole, whole_norm), (resumed, resumed_norm) = final(tmp_path / "whole"), final(run)
+    assert resumed.num_timesteps == whole.num_timesteps == 4096
+    for (name, a), b in zip(
+        whole.policy.state_dict().items(), resumed.policy.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b), f"policy parameter {name} differs"
+    adam = [
+        whole.policy.optimizer.state_dict()["state"],
+        resumed.policy.optimizer.state_dict()["state"],
+    ]
+    for k in adam[0]:
+        for key in ("exp_avg", "exp_avg_sq"):
+            assert torch.equal(adam[0][k][key], adam[1][k][key]), f"Adam {key} of {k} differs"
+    for key in whole_norm:
+        np.testing.assert_array_equal(whole_norm[key], resumed_norm[key])
+
+    def curve(folder):
+        return [[r[k] for k in ("steps", "ep_rew_mean", "ep_len_mean", "forward_speed_mps")]
+                for r in read_progress(folder)]  # fmt: skip
+
+    np.testing.assert_array_equal(curve(run), curve(tmp_path / "whole"))  # NaN equal to NaN

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import shutil
 import sys
 import time
@@ -78,8 +79,11 @@ def make_vec_env(env_cfg: LormConfig, cfg: TrainConfig):
     return venv
 
 
-def _save_checkpoint(run_dir: Path, model, venv, steps: int) -> Path:
-    """Write checkpoints/<steps>/ in a temporary folder, rename it, then point latest.json at it."""
+def _save_checkpoint(run_dir: Path, model, venv, steps: int, state: dict | None = None) -> Path:
+    """Write checkpoints/<steps>/ in a temporary folder, rename it, then point latest.json at it.
+
+    ``state`` (from :func:`_resume_state`, taken at a rollout boundary) adds what an exact
+    continuation needs: env_state.npz and training_state.pkl (RESUME_FILES)."""
     ckpt_root = run_dir / "checkpoints"
     final = ckpt_root / f"{steps:012d}"
     tmp = ckpt_root / f".tmp-{steps:012d}-{os.getpid()}"
@@ -87,6 +91,10 @@ def _save_checkpoint(run_dir: Path, model, venv, steps: int) -> Path:
     tmp.mkdir(parents=True)
     model.save(tmp / "model.zip")
     _save_obs_norm(venv, tmp / "obs_norm.npz")
+    if state is not None:
+        np.savez(tmp / ENV_STATE, **state["env"])
+        with open(tmp / TRAINING_STATE, "wb") as fh:
+            pickle.dump(state["training"], fh, protocol=pickle.HIGHEST_PROTOCOL)
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
     atomic_write_text(run_dir / "latest.json", json.dumps({"steps": steps, "path": final.name}))
@@ -123,9 +131,124 @@ def _load_obs_norm(venv, path: Path) -> None:
             )
 
 
+# --- exact continuation ------------------------------------------------------------------------
+ENV_STATE = "env_state.npz"  # the simulations (LormVecEnv.get_state), plain arrays
+TRAINING_STATE = "training_state.pkl"  # SB3, VecNormalize, VecMonitor, generators, callback
+RESUME_FILES = (ENV_STATE, TRAINING_STATE)
+# SB3 attributes that carry over from one rollout to the next and that PPO.load does not restore
+# as they were (it drops _last_obs so that learn() resets the env).
+SB3_STATE = (
+    "num_timesteps", "_episode_num", "_n_updates", "_current_progress_remaining", "_last_obs",
+    "_last_episode_starts", "_last_original_obs", "ep_info_buffer", "ep_success_buffer",
+)  # fmt: skip
+
+
+def _wrappers(venv):
+    """(VecNormalize or None, VecMonitor, LormVecEnv) of a make_vec_env env."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    norm = venv if isinstance(venv, VecNormalize) else None
+    monitor = venv.venv if norm is not None else venv
+    return norm, monitor, monitor.venv
+
+
+def global_rng_state() -> dict:
+    """The global generators training draws from: torch (actions), numpy (minibatches), random."""
+    import random
+
+    import torch
+
+    return {
+        "torch": torch.get_rng_state().numpy().copy(),
+        "numpy": np.random.get_state(),
+        "python": random.getstate(),
+    }
+
+
+def set_global_rng_state(state: dict) -> None:
+    import random
+
+    import torch
+
+    torch.set_rng_state(torch.from_numpy(np.array(state["torch"], dtype=np.uint8)))
+    np.random.set_state(state["numpy"])
+    random.setstate(state["python"])
+
+
+def _rms_state(rms) -> dict:
+    return {"mean": rms.mean.copy(), "var": rms.var.copy(), "count": rms.count}
+
+
+def _set_rms(rms, state: dict) -> None:
+    rms.mean, rms.var, rms.count = state["mean"].copy(), state["var"].copy(), state["count"]
+
+
+def _resume_state(model, venv, callback) -> dict:
+    """Everything a run continues from at a rollout boundary (after a PPO update, before the next
+    collection), beyond the model archive: the simulations, SB3's carried-over state, the
+    normalisation and episode statistics in progress, the global generators and the callback's
+    counters. Restored by :func:`_restore_resume_state`, the run continues bit-identically."""
+    import copy
+
+    norm, monitor, base = _wrappers(venv)
+    training = {
+        "format": 1,
+        "sb3": {name: copy.deepcopy(getattr(model, name)) for name in SB3_STATE},
+        "monitor": {
+            "episode_returns": monitor.episode_returns.copy(),
+            "episode_lengths": monitor.episode_lengths.copy(),
+            "episode_count": monitor.episode_count,
+        },
+        "rng": global_rng_state(),
+        "callback": callback.get_state(),
+    }
+    if norm is not None:
+        training["normalize"] = {
+            "obs_rms": _rms_state(norm.obs_rms),
+            "ret_rms": _rms_state(norm.ret_rms),
+            "returns": norm.returns.copy(),
+            "old_obs": copy.deepcopy(norm.old_obs),
+            "old_reward": copy.deepcopy(norm.old_reward),
+        }
+    return {"env": base.get_state(), "training": training}
+
+
+def _has_resume_state(ckpt: Path) -> bool:
+    return all((ckpt / name).exists() for name in RESUME_FILES)
+
+
+def _restore_resume_state(ckpt: Path, model, venv) -> dict:
+    """Restore a checkpoint's RESUME_FILES into a freshly loaded model and its env; returns the
+    callback's saved counters. The global generators come last: loading the model reseeds them."""
+    norm, monitor, base = _wrappers(venv)
+    with np.load(ckpt / ENV_STATE) as z:
+        base.set_state(dict(z))
+    with open(ckpt / TRAINING_STATE, "rb") as fh:
+        training = pickle.load(fh)
+    for name, value in training["sb3"].items():
+        setattr(model, name, value)
+    m = training["monitor"]
+    monitor.episode_returns = m["episode_returns"].copy()
+    monitor.episode_lengths = m["episode_lengths"].copy()
+    monitor.episode_count = m["episode_count"]
+    if norm is not None:
+        n = training["normalize"]
+        _set_rms(norm.obs_rms, n["obs_rms"])
+        _set_rms(norm.ret_rms, n["ret_rms"])
+        norm.returns, norm.old_obs, norm.old_reward = n["returns"], n["old_obs"], n["old_reward"]
+    set_global_rng_state(training["rng"])
+    return training["callback"]
+
+
 FIRST_CHECKPOINT = 20_000  # [env steps] the first checkpoint comes at min(this, checkpoint_every)
 RUN_FILES = ("config.json", "progress.csv", "latest.json", "policy.zip", "policy.json")
 RUN_DIRS = ("checkpoints", "tb")
+
+
+def signal_name(signum: int) -> str:
+    import signal
+
+    return signal.Signals(signum).name
 
 
 class TrainingInterrupted(Exception):
@@ -133,7 +256,8 @@ class TrainingInterrupted(Exception):
 
 
 def checkpoint_ok(path: Path) -> bool:
-    """Whether a checkpoint folder is complete and readable (model archive and normalisation)."""
+    """Whether a checkpoint folder is complete and readable (model archive and normalisation, and
+    the state of an exact continuation when it has one: both RESUME_FILES or neither)."""
     import zipfile
 
     try:
@@ -144,8 +268,23 @@ def checkpoint_ok(path: Path) -> bool:
                 return False
         with np.load(path / "obs_norm.npz") as z:
             z["mean"], z["var"]
+        present = [(path / name).exists() for name in RESUME_FILES]
+        if any(present):
+            if not all(present):
+                return False
+            with np.load(path / ENV_STATE) as z:
+                z["mj_state"], z["rngs"]
+            return _training_state_ok(path / TRAINING_STATE)
         return True
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return False
+
+
+def _training_state_ok(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return isinstance(pickle.load(fh), dict)
+    except Exception:  # a damaged pickle can raise almost anything
         return False
 
 
@@ -251,7 +390,13 @@ def compare_saved(saved: dict, new: dict, what: str, allow=()) -> None:
 
 
 class ProgressCallback(BaseCallback):
-    """Progress bar, reward terms and forward speed to TensorBoard, periodic checkpoints."""
+    """Progress bar, reward terms and forward speed to TensorBoard, periodic checkpoints.
+
+    Checkpoints come at rollout boundaries (after a PPO update, before the next collection), with
+    the state of an exact continuation: the first once ``num_timesteps`` reaches
+    min(FIRST_CHECKPOINT, checkpoint_every), then one per interval reached. A stop signal
+    (``stop_signal``) is honoured at the next boundary with such a checkpoint; a second one
+    (``stop_now``) stops at the next env step, with a checkpoint that resumes inexactly."""
 
     def __init__(self, run_dir, venv, cfg, start_steps, quiet, eval_hook, start_wall_s=0.0):
         super().__init__()
@@ -260,6 +405,10 @@ class ProgressCallback(BaseCallback):
         first = min(cfg.checkpoint_every, FIRST_CHECKPOINT)
         self.next_ckpt = first if start_steps < first else start_steps + cfg.checkpoint_every
         self.stop_signal: int | None = None  # set by the SIGINT/SIGTERM handler
+        self.stop_now = False  # a second signal: stop at the next env step
+        self.stopped: str | None = None  # "signal" or "hook" once training was asked to stop
+        self.checkpoint_steps = start_steps  # of the last checkpoint written
+        self._announced = False
         self.quiet, self.eval_hook = quiet, eval_hook
         self.term_sums: dict[str, float] = {}
         self.term_count = 0
@@ -271,14 +420,48 @@ class ProgressCallback(BaseCallback):
         self.timing = {"rollout": 0.0, "update": 0.0, "eval": 0.0}
         self._mark = time.perf_counter()
 
+    def get_state(self) -> dict:
+        """The counters a continuation needs: the next checkpoint, the recent episode speeds."""
+        return {"next_ckpt": self.next_ckpt, "ep_speeds": list(self.ep_speeds[-100:])}
+
+    def set_state(self, state: dict) -> None:
+        self.next_ckpt, self.ep_speeds = int(state["next_ckpt"]), list(state["ep_speeds"])
+
+    def save_checkpoint(self, exact: bool = True) -> None:
+        """Checkpoint the run at ``num_timesteps``: ``exact`` only at a rollout boundary."""
+        state = _resume_state(self.model, self.venv, self) if exact else None
+        _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps, state)
+        self.checkpoint_steps = self.num_timesteps
+
+    def _say(self, line: str) -> None:
+        if self.bar is not None:
+            self.bar.write(line, file=sys.stderr)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
     def _on_rollout_start(self) -> None:
         import torch
 
-        torch.set_num_threads(self.cfg.torch_threads)
-        self.venv.unwrapped.set_curriculum_steps(self.num_timesteps)
         now = time.perf_counter()
         self.timing["update"] += now - self._mark
         self._mark = now
+        # No interval checkpoint at or past the total: the one there is the final one, written
+        # after the last update by train() (learn() starts no rollout there anyway).
+        interval = self.next_ckpt <= self.num_timesteps < self.cfg.total_steps
+        if interval:
+            while self.next_ckpt <= self.num_timesteps:
+                self.next_ckpt = (self.next_ckpt // self.cfg.checkpoint_every + 1) * (
+                    self.cfg.checkpoint_every
+                )
+        if interval or self.stop_signal is not None:
+            self.save_checkpoint()
+            if self.stop_signal is not None:
+                self.stopped = "signal"
+            elif not self.run_eval_hook():
+                self.stopped = "hook"
+        # After the hook, which may change them: the rollout's threads and curriculum.
+        torch.set_num_threads(self.cfg.torch_threads)
+        self.venv.unwrapped.set_curriculum_steps(self.num_timesteps)
 
     def _on_training_start(self) -> None:
         if not self.quiet:
@@ -304,27 +487,32 @@ class ProgressCallback(BaseCallback):
                 self.ep_speeds.append(info["x_position"] / (info["episode"]["l"] * CONTROL_DT))
         if self.bar is not None:
             self.bar.update(len(infos))
-        if self.stop_signal is not None:
-            _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
+        if self.stopped is not None:  # asked at the rollout boundary, checkpoint written there
             return False
-        # An interval checkpoint at or past the total would be written before the last PPO update
-        # of its rollout: a run killed after it would "resume" to done without that update. The
-        # checkpoint at the total is the final one, written after the update (train()).
-        if self.next_ckpt <= self.num_timesteps < self.cfg.total_steps:
-            _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps)
-            while self.next_ckpt <= self.num_timesteps:
-                self.next_ckpt = (self.next_ckpt // self.cfg.checkpoint_every + 1) * (
-                    self.cfg.checkpoint_every
-                )
-            return self.run_eval_hook()
+        if self.stop_now:
+            self.save_checkpoint(exact=False)
+            self.stopped = "signal"
+            return False
+        if self.stop_signal is not None and not self._announced:
+            self._announced = True
+            self._say(
+                f"lorm: {signal_name(self.stop_signal)}: stopping after this rollout's PPO update "
+                "with a checkpoint that resumes exactly; send it again to stop at once"
+            )
         return True
 
     def run_eval_hook(self) -> bool:
-        """The eval hook on the checkpoint just written; False if it asks training to stop."""
+        """The eval hook on the checkpoint just written; False if it asks training to stop. The
+        global generators are restored after it (loading a policy reseeds them), so that training
+        does not depend on the hook and continues from a checkpoint as it would have."""
         if self.eval_hook is None:
             return True
         start = time.perf_counter()
-        keep_going = self.eval_hook(self.run_dir, self.num_timesteps)
+        rngs = global_rng_state()
+        try:
+            keep_going = self.eval_hook(self.run_dir, self.num_timesteps)
+        finally:
+            set_global_rng_state(rngs)
         spent = time.perf_counter() - start
         self.timing["eval"] += spent
         self._mark += spent  # evaluation is neither rollout nor update time
@@ -385,8 +573,15 @@ def train(
     ``run_dir`` is locked while training (a second writer is refused). ``resume`` continues the
     run from its newest complete checkpoint; every setting must equal the saved one, except a
     longer ``total_steps`` (and ``nthread``, which does not change results). Without ``resume`` a
-    folder holding an earlier run's files is refused, unless ``clean`` deletes them first. SIGINT
-    and SIGTERM write a checkpoint and raise :class:`TrainingInterrupted`.
+    folder holding an earlier run's files is refused, unless ``clean`` deletes them first.
+
+    Checkpoints are written at rollout boundaries and hold the whole state of the run (model and
+    optimizer, normalisation, simulations and their generators, SB3's last observation, the
+    global generators, episode statistics in progress): a run resumed from any of them, after a
+    kill -9 say, ends bit-identical to an uninterrupted one. SIGINT and SIGTERM stop training
+    after the PPO update of the rollout in progress, with such a checkpoint, and raise
+    :class:`TrainingInterrupted`; a second signal stops at the next env step, with a checkpoint
+    that resumes from fresh episodes (not identically), as do checkpoints of older versions.
 
     ``eval_hook(run_dir, steps)``, if given, runs after every checkpoint (used by the benchmarks);
     returning False stops training. ``stats``, if given, receives the wall-clock split [s]:
@@ -460,7 +655,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
     for stale in (run_dir / "checkpoints").glob(".tmp-*"):  # left by a run killed mid-save
         shutil.rmtree(stale, ignore_errors=True)
     venv = make_vec_env(env_cfg, cfg)
-    start_steps, start_wall_s = 0, 0.0
+    start_steps, start_wall_s, callback_state = 0, 0.0, None
     if existing is not None:
         start_steps, ckpt = existing
         _truncate_progress(run_dir, start_steps)
@@ -470,6 +665,14 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
         model = PPO.load(
             ckpt / "model.zip", env=venv, device="cpu", tensorboard_log=str(run_dir / "tb")
         )
+        if _has_resume_state(ckpt):
+            callback_state = _restore_resume_state(ckpt, model, venv)
+        elif start_steps < cfg.total_steps:
+            warn(
+                f"checkpoint {ckpt.name} holds no simulation state (written mid-rollout by a "
+                "second stop signal, or by an older lorm): the run continues from fresh episodes, "
+                "not identically to an uninterrupted one"
+            )
     else:
         model = PPO(
             "MlpPolicy", venv,
@@ -485,8 +688,11 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
         callback = ProgressCallback(
             run_dir, venv, cfg, start_steps, quiet, eval_hook, start_wall_s=start_wall_s
         )
+        if callback_state is not None:
+            callback.set_state(callback_state)
 
-        def request_stop(signum, frame):  # checkpoint at the next env step, then stop
+        def request_stop(signum, frame):  # stop at the next rollout boundary; again: at once
+            callback.stop_now = callback.stop_signal is not None
             callback.stop_signal = signum
 
         handlers = {}
@@ -505,18 +711,18 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
         finally:
             for sig, handler in handlers.items():
                 signal.signal(sig, handler)
-        if callback.stop_signal is not None:
+        if callback.stopped == "signal":
             steps, _ = latest_checkpoint(run_dir)
             raise TrainingInterrupted(
-                f"stopped by {signal.Signals(callback.stop_signal).name} at {steps:,} steps; "
+                f"stopped by {signal_name(callback.stop_signal)} at {steps:,} steps; "
                 f"checkpoint saved; continue with: lorm train --out {run_dir} --resume"
             )
-        _save_checkpoint(run_dir, model, venv, model.num_timesteps)
-        if model.num_timesteps >= cfg.total_steps:  # the final checkpoint, after the last update
+        if callback.stopped is None:  # the total reached (a stop asked in the last update: moot)
+            callback.save_checkpoint()  # the final checkpoint, after the last update
             callback.run_eval_hook()
-        if stats is not None:
+        if stats is not None:  # a stop by the hook: up to its checkpoint, at a rollout boundary
             stats.update(callback.timing, env_step=venv.unwrapped.step_seconds)
-            stats["steps"] = model.num_timesteps - start_steps
+            stats["steps"] = callback.checkpoint_steps - start_steps
     steps, ckpt = latest_checkpoint(run_dir, warn=warn)
     return export_policy(
         ckpt, run_dir / "policy.zip", env_cfg, train_info={"steps": steps, **asdict(cfg)}
