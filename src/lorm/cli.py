@@ -543,7 +543,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--checkpoint-every", type=int,
         help=f"env steps between checkpoints (default 200000; the first comes at "
-        f"min({FIRST_CHECKPOINT}, this)); Ctrl-C or SIGTERM also writes one",
+        f"min({FIRST_CHECKPOINT}, this), each after the PPO update that reaches it); Ctrl-C or "
+        "SIGTERM also writes one, after the update in progress",
     )  # fmt: skip
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument(
