@@ -259,6 +259,8 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     import sys
     import time
 
+    from lorm.training.train import RESUME_FILES
+
     run = tmp_path / "run"
     argv = [sys.executable, "-m", "lorm.cli", "train", "--out", str(run), *CLI_RUN,
             "--checkpoint-every", "100000"]  # fmt: skip
@@ -273,8 +275,10 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "checkpoint saved" in err and "--resume" in err
-    steps, _ = latest_checkpoint(run)
+    assert "stopping after this rollout's PPO update" in err
+    steps, ckpt = latest_checkpoint(run)
     assert steps >= 2048  # not the first checkpoint (20,000) nor the interval's: the signal's
+    assert steps % 1024 == 0 and all((ckpt / name).exists() for name in RESUME_FILES)  # exact
 
 
 def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path):

@@ -428,7 +428,12 @@ class ProgressCallback(BaseCallback):
         self.next_ckpt, self.ep_speeds = int(state["next_ckpt"]), list(state["ep_speeds"])
 
     def save_checkpoint(self, exact: bool = True) -> None:
-        """Checkpoint the run at ``num_timesteps``: ``exact`` only at a rollout boundary."""
+        """Checkpoint the run at ``num_timesteps``: ``exact`` only at a rollout boundary. The next
+        interval checkpoint is the first multiple of checkpoint_every past it (saved with it)."""
+        while self.next_ckpt <= self.num_timesteps:
+            self.next_ckpt = (self.next_ckpt // self.cfg.checkpoint_every + 1) * (
+                self.cfg.checkpoint_every
+            )
         state = _resume_state(self.model, self.venv, self) if exact else None
         _save_checkpoint(self.run_dir, self.model, self.venv, self.num_timesteps, state)
         self.checkpoint_steps = self.num_timesteps
@@ -448,16 +453,13 @@ class ProgressCallback(BaseCallback):
         # No interval checkpoint at or past the total: the one there is the final one, written
         # after the last update by train() (learn() starts no rollout there anyway).
         interval = self.next_ckpt <= self.num_timesteps < self.cfg.total_steps
-        if interval:
-            while self.next_ckpt <= self.num_timesteps:
-                self.next_ckpt = (self.next_ckpt // self.cfg.checkpoint_every + 1) * (
-                    self.cfg.checkpoint_every
-                )
-        if interval or self.stop_signal is not None:
+        if self.stop_signal is not None:
+            if self.num_timesteps != self.start_steps or not self.start_steps:
+                self.save_checkpoint()  # else: the checkpoint this process resumed from stays
+            self.stopped = "signal"
+        elif interval:
             self.save_checkpoint()
-            if self.stop_signal is not None:
-                self.stopped = "signal"
-            elif not self.run_eval_hook():
+            if not self.run_eval_hook():
                 self.stopped = "hook"
         # After the hook, which may change them: the rollout's threads and curriculum.
         torch.set_num_threads(self.cfg.torch_threads)
