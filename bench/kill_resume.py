@@ -1,8 +1,10 @@
 """Kill -9 training at random moments and resume it with ``--resume`` alone (issue 13).
 
 For each of ``--runs`` trainings (a tiny run: 8 simulations, checkpoint every 1024 samples, 8192
-samples in all): start ``lorm train``, SIGKILL it at a random moment of its training (uniform over the uninterrupted run's training
-time, counted from its first update), resume with
+samples in all): start ``lorm train``, SIGKILL it at a random moment of its training (uniform over
+its updates, from the end of its first rollout to its last learning-curve row: k rows, then a
+uniform fraction of the time an update of this run takes, so that the kills spread over training
+whatever the machine's load), resume with
 ``lorm train --out RUN --resume`` until it finishes, and check that it reaches the total, lost at
 most one checkpoint interval of samples, and how its final policy compares with an uninterrupted run
 of the same seed (max abs difference of the policy parameters). Lost samples: the last learning
@@ -59,15 +61,22 @@ def main() -> None:
     proc = _train(ref, *ARGS)
     assert proc.wait() == 0, proc.stderr.read().decode()
     reference = _params(ref / "policy.zip")
-    train_s = read_progress(ref)[-1]["wall_s"]  # the training itself, without start-up
+    curve = read_progress(ref)
+    update_s = (curve[-1]["wall_s"] - curve[0]["wall_s"]) / (len(curve) - 1)  # one update
     rows = []
     for k in range(args.runs):
         run = root / f"run{k}"
         proc = _train(run, *ARGS)
-        while not (run / "progress.csv").exists() and proc.poll() is None:
-            time.sleep(0.05)  # training has started: its first update is done
-        delay = rng.uniform(0.0, 1.0) * train_s
-        time.sleep(delay)
+        at = rng.uniform(0.0, len(curve) - 1)  # [updates] after the first row
+        whole, frac = int(at), at - int(at)
+        while len(read_progress(run)) < whole + 1 and proc.poll() is None:
+            time.sleep(0.05)
+        started = time.perf_counter()
+        done = read_progress(run)
+        if len(done) >= 2:  # this run's own pace
+            update_s = (done[-1]["wall_s"] - done[0]["wall_s"]) / (len(done) - 1)
+        time.sleep(frac * update_s)
+        delay = whole + (time.perf_counter() - started) / max(update_s, 1e-9)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         killed = latest_checkpoint(run)
@@ -84,7 +93,7 @@ def main() -> None:
             assert resumes < 5, f"run {k}: resume failed {resumes} times"
         final = latest_checkpoint(run)[0]
         diff = float(np.abs(_params(run / "policy.zip") - reference).max())
-        row = {"run": k, "killed_after_s": round(delay, 2), "checkpoint_at_kill": killed_steps,
+        row = {"run": k, "killed_after_updates": round(delay, 2), "checkpoint_at_kill": killed_steps,
                "lost_samples": lost, "lost_within_interval": lost <= 1024 + 1024,
                "final_steps": final, "resumes": resumes, "reached_total": final >= 8192,
                "max_param_diff_vs_uninterrupted": diff}  # fmt: skip

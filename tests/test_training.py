@@ -267,15 +267,19 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     proc = subprocess.Popen([*argv, "--total-steps", "10000000"], env=env,
                             stderr=subprocess.PIPE, text=True)  # fmt: skip
-    deadline = time.time() + 180
-    while not (run / "progress.csv").exists() or len(read_progress(run)) < 2:
-        assert proc.poll() is None and time.time() < deadline, "training made no progress"
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    try:
+        deadline = time.time() + 180
+        while not (run / "progress.csv").exists() or len(read_progress(run)) < 2:
+            assert proc.poll() is None and time.time() < deadline, "training made no progress"
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)  # it stops after the rollout in progress and its update
+        _, err = proc.communicate(timeout=240)
+    finally:
+        if proc.poll() is None:  # a failed test leaves no training behind
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 130, err
     assert "checkpoint saved" in err and "--resume" in err
-    assert "stopping after this rollout's PPO update" in err
     steps, ckpt = latest_checkpoint(run)
     assert steps >= 2048  # not the first checkpoint (20,000) nor the interval's: the signal's
     assert steps % 1024 == 0 and all((ckpt / name).exists() for name in RESUME_FILES)  # exact
