@@ -1100,7 +1100,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
         help="commanded policies: the starting v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left "
-        "+), changed live on the page; default 0.3 0 0",
+        f"+), changed live on the page; default {' '.join(map(str, DEFAULT_EVAL_COMMAND))}",
     )  # fmt: skip
     p.add_argument(
         "--reference", action="store_true",
