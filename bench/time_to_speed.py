@@ -24,6 +24,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from lorm.envs.config import LormConfig
@@ -37,8 +38,18 @@ THRESHOLDS = (0.3, 0.488)  # [m/s] the second is the paper's fast walk (Table 4)
 
 
 def run_seed(
-    seed: int, preset: str, budget_s: float, checkpoint_every: int, out: Path, overrides: dict
+    seed: int,
+    preset: str,
+    budget_s: float,
+    checkpoint_every: int,
+    out: Path,
+    overrides: dict,
+    report: Callable[[int, float, float], bool] | None = None,
 ) -> dict:
+    """Train one seed until it walks 0.488 m/s or ``budget_s`` of training is spent.
+
+    ``report(steps, train_s, best_speed)`` is called at every checkpoint (best no-fall speed so
+    far); returning False stops the run there (a tuner's pruning)."""
     env_cfg = LormConfig(task="fast", action_noise_std=0.01)
     cfg = get_preset(
         preset, seed=seed, total_steps=50_000_000, checkpoint_every=checkpoint_every, **overrides
@@ -47,6 +58,7 @@ def run_seed(
     reached: dict[float, tuple[float, int] | None] = dict.fromkeys(THRESHOLDS)
     start = time.perf_counter()
     eval_seconds = [0.0]
+    best = [0.0]
     history = []
 
     def hook(run_dir: Path, steps: int) -> bool:
@@ -72,6 +84,9 @@ def run_seed(
                 reached[v] = (train_wall, steps)
         eval_seconds[0] += time.perf_counter() - t_eval
         done = reached[THRESHOLDS[-1]] is not None
+        best[0] = max(best[0], speed)
+        if report is not None and not done and not report(steps, train_wall, best[0]):
+            return False
         return not done and train_wall < budget_s
 
     stats: dict = {}
@@ -85,6 +100,7 @@ def run_seed(
         "time_to_0_488_s": reached[0.488][0] if reached[0.488] else None,
         "steps_to_0_488": reached[0.488][1] if reached[0.488] else None,
         "train_wall_s": train_wall,
+        "best_speed_mps": best[0],
         "eval_s": eval_seconds[0],
         "steps": stats["steps"],
         "samples_per_s": stats["steps"] / train_wall,

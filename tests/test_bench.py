@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
@@ -54,3 +55,55 @@ def test_push_resistance_runs_pushed_episodes(tiny_policy):
     result = push_resistance.withstands(policy, (2.0, 0.0), seeds=[0, 1], steps=120, duration=4)
     assert set(result) == {"falls", "mean_speed_mps"}
     assert 0 <= result["falls"] <= 2 and np.isfinite(result["mean_speed_mps"])
+
+
+def test_time_to_speed_report_hook_can_stop_a_run(tmp_path):
+    import time_to_speed
+
+    calls = []
+
+    def report(steps, train_s, best):
+        calls.append((steps, train_s, best))
+        return False  # stop at the first checkpoint, as a tuner's pruning does
+
+    overrides = {"num_envs": 4, "n_steps": 64, "batch_size": 256}
+    r = time_to_speed.run_seed(0, "fast", 600.0, 256, tmp_path, overrides, report)
+    assert len(calls) == 1 and calls[0][0] == r["steps"] == 256
+    assert r["time_to_0_488_s"] is None and 0.0 <= r["best_speed_mps"] < 0.488
+
+
+def test_tune_fast_starts_from_the_default_preset_and_keeps_the_study(tmp_path, capsys):
+    pytest.importorskip("optuna", reason="optuna is in the test extra: pip install -e '.[test]'")
+    import tune_fast
+
+    from lorm.training import get_preset
+
+    storage = tmp_path / "study.db"
+    args = ["--trials", "1", "--budget-s", "0.1", "--checkpoint-every", "4096"]
+    tune_fast.main([*args, "--storage", str(storage)])
+    first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [t["number"] for t in first["trials"]] == [0]
+    default = get_preset("fast")
+    best = first["best_params"]
+    assert (best["num_envs"], best["n_steps"], best["batch_size"]) == (32, 128, 1024)
+    assert best["learning_rate"] == default.learning_rate and best["net_arch"] == [128, 128]
+    # not at 0.488 m/s after one update: scored as the budget plus the shortfall
+    trial = first["trials"][0]
+    assert trial["value"] == pytest.approx(0.1 + 1000.0 * (0.488 - trial["best_speed_mps"]))
+    # run again with --trials 2: the stored trial is kept and one more is run
+    tune_fast.main(["--trials", "2", *args[2:], "--storage", str(storage)])
+    second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [t["number"] for t in second["trials"]] == [0, 1]
+    assert second["trials"][0] == trial
+
+
+def test_peer_bench_steps_envpool_and_prints_the_ratio(capsys):
+    pytest.importorskip("envpool", reason="the peer is an extra: pip install -e '.[peer]'")
+    import peer_envpool
+
+    peer = peer_envpool.PeerEnv(4, 1, "random")
+    assert peer.substeps == 5  # 20 ms control step of 4 ms physics steps
+    peer.step()
+    peer_envpool.main(["--num-envs", "4", "--threads", "1", "--seconds", "0.6", "--rounds", "1"])
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["ratio"] == min(summary["ratio_vs_zero"], summary["ratio_vs_random"]) > 0

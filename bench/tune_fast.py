@@ -1,0 +1,173 @@
+"""An Optuna study of the fast preset's PPO settings: the shortest training time to 0.488 m/s.
+
+Each trial trains task fast on plain ground from scratch (as ``bench/time_to_speed.py`` does, with
+its evaluation: 1440 deterministic steps on plain at every checkpoint, no fall) with the trial's
+settings, until the policy walks >= 0.488 m/s or --budget-s seconds of training are spent. The
+objective (minimised) is the training wall-clock to 0.488 m/s; a trial that does not get there
+scores the budget plus 1000 s per m/s it stayed short of 0.488 (so slower failures rank lower).
+At every checkpoint the trial reports 0.488 minus its best speed so far, and Optuna's median
+pruner stops trials that are behind the median of earlier trials at the same number of samples.
+
+The study tunes on its own training seeds (--seed, default 100, one per trial) so that the
+settings it picks can be checked on others: ``bench/time_to_speed.py --seeds 3`` trains seeds 0-2.
+
+    pip install -e '.[tune]'
+    PYTHONPATH=src python bench/tune_fast.py --trials 16 --budget-s 150 --storage runs/tune.db
+
+The study is kept in --storage (SQLite), so an interrupted study continues where it stopped when
+the command is run again. The last line printed is one JSON object: the best trial's number,
+value and settings, the default preset's settings, and every trial (state, value, settings,
+training seconds, samples).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from time_to_speed import THRESHOLDS, run_seed  # noqa: E402
+
+from lorm.training import get_preset  # noqa: E402
+
+TARGET = THRESHOLDS[-1]  # [m/s] the paper's fast walk (Table 4)
+SHORTFALL_PENALTY = 1000.0  # [s per m/s] below the target at the end of the budget
+ROLLOUTS = {  # simulations x steps per simulation between updates
+    "32x64": (32, 64),
+    "32x128": (32, 128),
+    "64x64": (64, 64),
+    "16x128": (16, 128),
+}
+
+
+def suggest(trial) -> dict:
+    """The search space (the default preset's values are inside every range)."""
+    num_envs, n_steps = ROLLOUTS[trial.suggest_categorical("rollout", list(ROLLOUTS))]
+    samples = num_envs * n_steps
+    minibatches = trial.suggest_categorical("minibatches", [1, 2, 4, 8])
+    return {
+        "num_envs": num_envs,
+        "n_steps": n_steps,
+        "batch_size": samples // minibatches,
+        "n_epochs": trial.suggest_int("n_epochs", 2, 10),
+        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
+        "clip_range": trial.suggest_float("clip_range", 0.1, 0.4),
+        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995]),
+        "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0),
+        "net_arch": trial.suggest_categorical("net_arch", ["64,64", "128,128", "256,256"]),
+    }
+
+
+def to_overrides(params: dict) -> dict:
+    out = dict(params)
+    out["net_arch"] = tuple(int(n) for n in str(out["net_arch"]).split(","))
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    import optuna
+
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--trials", type=int, default=16, help="trials to run (default 16)")
+    parser.add_argument("--budget-s", type=float, default=150.0, help="training s per trial")
+    parser.add_argument("--checkpoint-every", type=int, default=131_072, help="samples between evaluations")  # fmt: skip
+    parser.add_argument("--seed", type=int, default=100, help="training seed of trial 0 (+1 per trial)")  # fmt: skip
+    parser.add_argument("--storage", default=None, help="SQLite file that keeps the study")
+    parser.add_argument("--name", default="fast-preset", help="study name in the storage")
+    args = parser.parse_args(argv)
+    if args.trials < 1 or not args.budget_s > 0 or args.checkpoint_every < 1 or args.seed < 0:
+        parser.error("--trials, --budget-s and --checkpoint-every must be positive, --seed >= 0")
+    storage = f"sqlite:///{Path(args.storage).resolve()}" if args.storage else None
+    study = optuna.create_study(
+        study_name=args.name,
+        storage=storage,
+        load_if_exists=True,
+        direction="minimize",
+        sampler=optuna.samplers.TPESampler(seed=args.seed, n_startup_trials=6),
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=0),
+    )
+    if not study.trials:  # the default preset is the first trial, the baseline to beat
+        default = get_preset("fast")
+        study.enqueue_trial(
+            {
+                "rollout": f"{default.num_envs}x{default.n_steps}",
+                "minibatches": default.num_envs * default.n_steps // default.batch_size,
+                "n_epochs": default.n_epochs,
+                "learning_rate": default.learning_rate,
+                "clip_range": default.clip_range,
+                "gamma": default.gamma,
+                "log_std_init": default.log_std_init,
+                "net_arch": ",".join(str(n) for n in default.net_arch),
+            }
+        )
+
+    def objective(trial) -> float:
+        overrides = to_overrides(suggest(trial))
+        seed = args.seed + trial.number
+
+        def report(steps: int, train_s: float, best: float) -> bool:
+            trial.report(max(0.0, TARGET - best), steps)
+            return not trial.should_prune()
+
+        with tempfile.TemporaryDirectory() as tmp:
+            r = run_seed(
+                seed, "fast", args.budget_s, args.checkpoint_every, Path(tmp), overrides, report
+            )
+        trial.set_user_attr("seed", seed)
+        trial.set_user_attr("train_s", round(r["train_wall_s"], 1))
+        trial.set_user_attr("steps", r["steps"])
+        trial.set_user_attr("best_speed_mps", round(r["best_speed_mps"], 4))
+        trial.set_user_attr("samples_per_s", round(r["samples_per_s"], 1))
+        if r["time_to_0_488_s"] is not None:
+            return r["time_to_0_488_s"]
+        if trial.should_prune():
+            raise optuna.TrialPruned()
+        return args.budget_s + SHORTFALL_PENALTY * (TARGET - r["best_speed_mps"])
+
+    remaining = args.trials - len([t for t in study.trials if t.state.is_finished()])
+    if remaining > 0:
+        study.optimize(objective, n_trials=remaining)
+
+    rows = []
+    for t in study.trials:
+        rows.append(
+            {
+                "number": t.number,
+                "state": t.state.name,
+                "value": t.value,
+                "params": t.params,
+                **t.user_attrs,
+            }
+        )
+    print(f"\n{'#':>3} {'state':>9} {'value':>8} {'train s':>8} {'samples':>9} {'best m/s':>8}  settings")  # fmt: skip
+    for r in rows:
+        value = f"{r['value']:.1f}" if r["value"] is not None else "-"
+        print(
+            f"{r['number']:>3} {r['state']:>9} {value:>8} {r.get('train_s', '-'):>8} "
+            f"{r.get('steps', '-'):>9} {r.get('best_speed_mps', '-'):>8}  {r['params']}"
+        )
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    best = min(done, key=lambda t: t.value) if done else None
+    print(
+        json.dumps(
+            {
+                "best_trial": best.number if best else None,
+                "best_value_s": best.value if best else None,
+                "best_params": to_overrides(suggest(optuna.trial.FixedTrial(best.params)))
+                if best
+                else None,
+                "budget_s": args.budget_s,
+                "trials": rows,
+            },
+            default=str,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
