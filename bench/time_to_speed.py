@@ -129,15 +129,19 @@ def main() -> None:
     parser.add_argument("--out", help="keep the run folders here (default: a temporary folder)")
     parser.add_argument(
         "--set", nargs="*", default=[], metavar="FIELD=VALUE",
-        help="override training preset fields, e.g. --set num_envs=64 n_steps=64",
+        help="override training preset fields, e.g. --set num_envs=64 n_steps=64 net_arch=64,64",
     )  # fmt: skip
     args = parser.parse_args()
     overrides = {}
     for item in args.set:
         key, _, value = item.partition("=")
-        overrides[key] = type(getattr(get_preset(args.preset), key))(
-            float(value) if "." in value else int(value)
-        )
+        default = getattr(get_preset(args.preset), key)
+        if isinstance(default, tuple):  # net_arch=64,64
+            overrides[key] = tuple(int(v) for v in value.split(","))
+        else:
+            overrides[key] = type(default)(
+                float(value) if "." in value or "e" in value else int(value)
+            )
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp)
         results = [
