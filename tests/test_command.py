@@ -21,8 +21,8 @@ from lorm.evaluation.runner import run_episode, run_episodes
 from lorm.reference.commanded import ENGINE_GRID, engine_command, load_reference_grid
 from lorm.rewards import command_velocity_terms
 from lorm.robot.constants import CONTROL_DT, HALF_PHASES, NUM_PHASES
-from lorm.robot.state import quat_to_euler
-from lorm.symmetry import STATE_LAYOUT, mirror_state
+from lorm.robot.state import STATE_LAYOUT, quat_to_euler
+from lorm.symmetry import mirror_state
 from lorm.terrain import TerrainConfig
 
 YAW = STATE_LAYOUT["euler"].start + 2

@@ -15,7 +15,8 @@ from lorm.reference.motion import (
 )
 from lorm.robot.constants import HALF_PHASES, NUM_PHASES
 from lorm.robot.model import robot_checksum
-from lorm.symmetry import STATE_DIM, mirror_free_joint, mirror_joints, mirror_state
+from lorm.robot.state import STATE_DIM
+from lorm.symmetry import mirror_free_joint, mirror_joints, mirror_state
 
 ARRAYS = ("states", "actions", "qpos", "qvel")
 

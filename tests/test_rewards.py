@@ -19,7 +19,7 @@ from lorm.rewards import (
     track_velocity_reward,
 )
 from lorm.robot.constants import CONTROL_DT, CONTROLLED_JOINTS, DEG, JOINT_INDEX
-from lorm.symmetry import STATE_DIM, STATE_LAYOUT
+from lorm.robot.state import STATE_DIM, STATE_LAYOUT
 
 CFG = LormConfig()
 W = CFG.rewards

@@ -13,10 +13,9 @@ from lorm.robot.constants import (
     NUM_CONTROLLED,
     NUM_JOINTS,
 )
+from lorm.robot.state import STATE_DIM, STATE_LAYOUT
 from lorm.symmetry import (
     MIRROR_MODES,
-    STATE_DIM,
-    STATE_LAYOUT,
     mirror_action,
     mirror_free_joint,
     mirror_joints,

@@ -48,11 +48,11 @@ from lorm.robot.constants import (
     JOINT_NAMES,
     NUM_PHASES,
 )
+from lorm.robot.state import STATE_LAYOUT
 from lorm.symmetry import (
     ACTION_MIRROR_PERM,
     ACTION_MIRROR_SIGN,
     COMMAND_MIRROR_SIGN,
-    STATE_LAYOUT,
     STATE_MIRRORS,
 )
 from lorm.utils import atomic_output, atomic_write_bytes, atomic_write_text

@@ -25,8 +25,8 @@ from lorm.robot.constants import (
     NUM_PHASES,
 )
 from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
-from lorm.robot.state import robot_state, wrap_angle
-from lorm.symmetry import COMMAND_MIRROR_SIGN, STATE_DIM, STATE_LAYOUT, mirror_state
+from lorm.robot.state import STATE_DIM, STATE_LAYOUT, robot_state, wrap_angle
+from lorm.symmetry import COMMAND_MIRROR_SIGN, mirror_state
 from lorm.termination import termination_causes
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")

@@ -33,8 +33,8 @@ import numpy as np
 
 from lorm.gait import GaitParams
 from lorm.robot.constants import CONTROL_DT, DEG, HALF_PHASES, NUM_PHASES
+from lorm.robot.state import STATE_LAYOUT
 from lorm.symmetry import (
-    STATE_LAYOUT,
     mirror_command,
     mirror_free_joint,
     mirror_joints,

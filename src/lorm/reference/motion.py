@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from lorm.robot.constants import HALF_PHASES, NUM_PHASES
-from lorm.symmetry import STATE_DIM, mirror_free_joint, mirror_joints, mirror_state
+from lorm.robot.state import STATE_DIM
+from lorm.symmetry import mirror_free_joint, mirror_joints, mirror_state
 from lorm.utils import atomic_output
 
 FORMAT_VERSION = 1

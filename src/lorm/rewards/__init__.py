@@ -29,8 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lorm.robot.constants import CONTROL_DT, CONTROLLED_INDEX, CONTROLLED_JOINTS
-from lorm.robot.state import wrap_angle
-from lorm.symmetry import STATE_LAYOUT
+from lorm.robot.state import STATE_LAYOUT, wrap_angle
 
 _JOINTS = STATE_LAYOUT["joint_pos"]
 _COM = STATE_LAYOUT["com_pos"]

@@ -14,11 +14,40 @@ joint_pos 20    servo angles in the canonical joint order                       
 
 Positions are relative to the robot itself, so that they mean the same in every gait cycle and in
 the reference and the environment alike, however far the robot has walked.
+
+The parts and their order come from one table, :data:`STATE_PARTS` (part, dim), from which
+:data:`STATE_LAYOUT` (part -> slice) and :data:`STATE_DIM` are built; :func:`robot_state` fills the
+parts through it, and a test checks that the table above agrees with it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from lorm.robot.constants import NUM_JOINTS
+
+# The 35-D state of paper Table 2, in order: (part, dim). The table in the module docstring.
+STATE_PARTS: tuple[tuple[str, int], ...] = (
+    ("base_pos", 3),
+    ("euler", 3),
+    ("lin_vel", 3),
+    ("ang_vel", 3),
+    ("com_pos", 3),
+    ("joint_pos", NUM_JOINTS),
+)
+
+
+def _layout(parts: tuple[tuple[str, int], ...]) -> dict[str, slice]:
+    layout, start = {}, 0
+    for name, dim in parts:
+        layout[name] = slice(start, start + dim)
+        start += dim
+    return layout
+
+
+# Layout of the 35-D state: part -> slice.
+STATE_LAYOUT: dict[str, slice] = _layout(STATE_PARTS)
+STATE_DIM = sum(dim for _, dim in STATE_PARTS)
 
 
 def quat_to_euler(quat: np.ndarray) -> np.ndarray:
@@ -68,7 +97,15 @@ def robot_state(
     c, s = np.cos(euler[:, 2])[:, None], np.sin(euler[:, 2])[:, None]
     heading = to_heading_frame(world, c, s)
     heading[:, 0, 2] = base[:, 2] - ground_height
-    ang_vel = qvel[:, 3:6]  # free-joint angular velocity is expressed in the body frame
-    return np.concatenate(
-        [heading[:, 0], euler, heading[:, 1], ang_vel, heading[:, 2], qpos[:, joint_qpos]], axis=1
-    )
+    parts = {
+        "base_pos": heading[:, 0],
+        "euler": euler,
+        "lin_vel": heading[:, 1],
+        "ang_vel": qvel[:, 3:6],  # free-joint angular velocity is expressed in the body frame
+        "com_pos": heading[:, 2],
+        "joint_pos": qpos[:, joint_qpos],
+    }
+    out = np.empty((qpos.shape[0], STATE_DIM), dtype=np.result_type(*parts.values()))
+    for name, part in parts.items():
+        out[:, STATE_LAYOUT[name]] = part
+    return out

@@ -3,7 +3,7 @@
 Every map is ``mirrored = x[..., perm] * sign``, derived from the joint names in
 :mod:`lorm.robot.constants`, and is its own inverse (mirror(mirror(x)) == x).
 
-The 35-D state of paper Table 2 (see :data:`STATE_LAYOUT`) has two mirrors:
+The 35-D state of paper Table 2 (see :data:`lorm.robot.state.STATE_LAYOUT`) has two mirrors:
 
 ``joints``
     The paper's: only the 20 joint angles are mirrored, "other dimensions remained unchanged".
@@ -22,19 +22,9 @@ from lorm.robot.constants import (
     JOINT_MIRROR_PERM,
     JOINT_MIRROR_SIGN,
     JOINT_NAMES,
-    NUM_JOINTS,
 )
+from lorm.robot.state import STATE_DIM, STATE_LAYOUT
 
-# Layout of the 35-D state (paper Table 2): name -> slice.
-STATE_LAYOUT: dict[str, slice] = {
-    "base_pos": slice(0, 3),
-    "euler": slice(3, 6),
-    "lin_vel": slice(6, 9),
-    "ang_vel": slice(9, 12),
-    "com_pos": slice(12, 15),
-    "joint_pos": slice(15, 15 + NUM_JOINTS),
-}
-STATE_DIM = 15 + NUM_JOINTS
 MIRROR_MODES = ("joints", "exact")
 
 
