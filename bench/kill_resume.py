@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from lorm.policies import load_policy
-from lorm.training.train import latest_checkpoint, read_progress
+from lorm.run_folder import latest_checkpoint, policy_path, read_progress
 
 ARGS = ["--num-envs", "8", "--checkpoint-every", "1024", "--max-episode-steps", "100",
         "--total-steps", "8192", "--quiet", "--seed", "1"]  # fmt: skip
@@ -60,7 +60,7 @@ def main() -> None:
     ref = root / "uninterrupted"
     proc = _train(ref, *ARGS)
     assert proc.wait() == 0, proc.stderr.read().decode()
-    reference = _params(ref / "policy.zip")
+    reference = _params(policy_path(ref))
     curve = read_progress(ref)
     update_s = (curve[-1]["wall_s"] - curve[0]["wall_s"]) / (len(curve) - 1)  # one update
     rows = []
@@ -92,7 +92,7 @@ def main() -> None:
                 break
             assert resumes < 5, f"run {k}: resume failed {resumes} times"
         final = latest_checkpoint(run)[0]
-        diff = float(np.abs(_params(run / "policy.zip") - reference).max())
+        diff = float(np.abs(_params(policy_path(run)) - reference).max())
         row = {"run": k, "killed_after_updates": round(delay, 2), "checkpoint_at_kill": killed_steps,
                "lost_samples": lost, "lost_within_interval": lost <= 1024 + 1024,
                "final_steps": final, "resumes": resumes, "reached_total": final >= 8192,

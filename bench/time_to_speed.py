@@ -30,8 +30,8 @@ from lorm.envs.config import LormConfig
 from lorm.evaluation.metrics import compute_metrics
 from lorm.evaluation.runner import run_episode
 from lorm.policies import export_policy, load_policy
+from lorm.run_folder import latest_checkpoint
 from lorm.training import get_preset, train
-from lorm.training.train import latest_checkpoint
 
 THRESHOLDS = (0.3, 0.488)  # [m/s] the second is the paper's fast walk (Table 4)
 

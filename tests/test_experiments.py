@@ -14,7 +14,7 @@ from lorm.envs.config import LormConfig
 from lorm.experiments import EXPERIMENTS, Experiment, Variant, run_experiment
 from lorm.experiments.registry import Condition
 from lorm.experiments.runner import condition_config, slug, variant_config
-from lorm.training.train import PROGRESS_FIELDS, read_progress
+from lorm.run_folder import PROGRESS_FIELDS, read_progress
 
 TINY_TRAIN = {"num_envs": 8, "n_steps": 128, "batch_size": 512, "checkpoint_every": 1024}
 

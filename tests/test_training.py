@@ -12,8 +12,8 @@ import pytest
 from lorm.envs.config import LormConfig
 from lorm.evaluation.runner import run_episode
 from lorm.policies import load_policy
+from lorm.run_folder import latest_checkpoint, read_progress
 from lorm.training import get_preset, train
-from lorm.training.train import latest_checkpoint, read_progress
 
 ENV = LormConfig(action_noise_std=0.01, max_episode_steps=200)
 SMALL = dict(num_envs=16, n_steps=64, batch_size=512, checkpoint_every=4096, seed=3)
@@ -211,7 +211,7 @@ def test_resume_alone_restores_the_saved_settings(tmp_path, capsys):
 
 
 def test_a_second_writer_and_leftovers_are_refused(tmp_path):
-    from lorm.training.train import RunLock
+    from lorm.run_folder import RunLock
 
     run = tmp_path / "run"
     cfg = get_preset("fast", total_steps=1024, num_envs=8, n_steps=128, batch_size=512)
@@ -229,7 +229,7 @@ def test_a_second_writer_and_leftovers_are_refused(tmp_path):
 
 
 def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
-    from lorm.training.train import RESUME_FILES, checkpoint_ok
+    from lorm.run_folder import RESUME_FILES, checkpoint_ok
 
     run = tmp_path / "run"
     cfg = get_preset("fast", total_steps=3072, num_envs=8, n_steps=128, batch_size=512,
@@ -259,7 +259,7 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     import sys
     import time
 
-    from lorm.training.train import RESUME_FILES
+    from lorm.run_folder import RESUME_FILES
 
     run = tmp_path / "run"
     argv = [sys.executable, "-m", "lorm.cli", "train", "--out", str(run), *CLI_RUN,
@@ -296,7 +296,7 @@ def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path):
     import torch
     from stable_baselines3 import PPO
 
-    from lorm.training.train import RESUME_FILES
+    from lorm.run_folder import RESUME_FILES
 
     env = LormConfig(action_noise_std=0.01, max_episode_steps=100)
     opts = dict(num_envs=8, n_steps=64, batch_size=512, total_steps=4096, checkpoint_every=1024,

@@ -465,17 +465,16 @@ def _train_config_from_args(args, preset: str, overrides: dict):
 
 
 def _saved_run(run: Path) -> dict | None:
-    path = run / "config.json"
-    if not path.is_file():
+    from lorm.run_folder import CorruptRunConfig, is_run, read_run_config
+
+    if not is_run(run):
         return None  # train() reports the missing checkpoint
     try:
-        saved = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CliError(f"--resume: the run's {path} is corrupt: {_one_line(exc)}") from None
-    if not (isinstance(saved, dict) and isinstance(saved.get("env"), dict)
-            and isinstance(saved.get("train"), dict)):  # fmt: skip
-        raise CliError(f"--resume: the run's {path} is corrupt: no 'env' and 'train' tables")
-    return saved
+        return read_run_config(run)
+    except CorruptRunConfig as exc:
+        raise CliError(
+            f"--resume: the run's {exc.path} is corrupt: {_one_line(exc.reason)}"
+        ) from None
 
 
 # --- eval --------------------------------------------------------------------------------------
@@ -797,20 +796,21 @@ def cmd_demo(args) -> None:
 def cmd_export(args) -> None:
     """Export SOURCE: a run's checkpoint as a policy file (--out), and/or a policy as an ONNX
     graph for a robot (--onnx)."""
-    from lorm.export import export_run, read_run_config
+    from lorm.export import export_run
+    from lorm.run_folder import CONFIG, is_run, read_run_config
 
     source = Path(args.source)
     _out_file("--out", args.out, (".zip",))
     _out_file("--onnx", args.onnx, (".onnx",))
     if args.steps is not None and args.best:
         raise CliError("give --steps or --best, not both")
-    is_run = source.is_dir() and (source / "config.json").is_file()
-    if not is_run and (args.out or args.steps is not None or args.best):
+    source_is_run = is_run(source)
+    if not source_is_run and (args.out or args.steps is not None or args.best):
         raise CliError(
             f"--out, --steps and --best pick a checkpoint of a training run; {args.source!r} is "
-            "not a run folder (it has no config.json)"
+            f"not a run folder (it has no {CONFIG})"
         )
-    if is_run:
+    if source_is_run:
         read_run_config(source)  # a clear error for a damaged run before anything is written
         if not args.out:
             raise CliError("exporting a run needs --out NAME.zip (and optionally --onnx OUT.onnx)")

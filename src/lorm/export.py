@@ -1,10 +1,10 @@
 """``lorm export``: turn a checkpoint of a training run into a policy file, metadata written by code.
 
-A run folder (``lorm train --out RUN``) holds ``config.json`` (env and training settings, the
-training command), ``progress.csv`` (the learning curve with its wall-clock) and
-``checkpoints/<steps>/`` (``model.zip``, ``obs_norm.npz``). :func:`export_run` picks one checkpoint,
-by its steps, the latest, or by a selection rule evaluated on *selection* seeds, and writes
-``OUT.zip`` and ``OUT.json``. Every field of the JSON comes from the run or from this code:
+A run folder (``lorm train --out RUN``, format in :mod:`lorm.run_folder`) holds ``config.json``
+(env and training settings, the training command), ``progress.csv`` (the learning curve with its
+wall-clock) and ``checkpoints/<steps>/`` (``model.zip``, ``obs_norm.npz``). :func:`export_run`
+picks one checkpoint, by its steps, the latest, or by a selection rule evaluated on *selection*
+seeds, and writes ``OUT.zip`` and ``OUT.json``. Every field of the JSON comes from the run or from this code:
 
 =================  ==============================================================================
 key                meaning
@@ -49,35 +49,22 @@ import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.policies import FORMAT_VERSION, Policy, write_policy_files
+from lorm.run_folder import (
+    MODEL,
+    OBS_NORM,
+    list_checkpoints,
+    read_progress,
+    read_run_config,
+)
 
 SELECTION_RULES = ("latest", "speed", "tracking", "command-tracking")
 DEFAULT_SELECTION_SEEDS = (100, 101, 102)
 SELECTION_COMMANDS = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0), (0.5, 0.0, 0.0), (0.2, 0.0, 0.3))
 
 
-def list_checkpoints(run_dir: Path | str) -> dict[int, Path]:
-    """Complete checkpoints of a run, by steps (a folder without ``model.zip`` is skipped)."""
-    root = Path(run_dir) / "checkpoints"
-    out = {}
-    for path in sorted(root.glob("[0-9]*")):
-        if (path / "model.zip").is_file() and (path / "obs_norm.npz").is_file():
-            out[int(path.name)] = path
-    return out
-
-
-def read_run_config(run_dir: Path | str) -> dict:
-    path = Path(run_dir) / "config.json"
-    if not path.is_file():
-        raise FileNotFoundError(f"{run_dir} is not a training run folder (no config.json)")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"run config {path} is corrupt: {exc}") from exc
-
-
 def checkpoint_metadata(checkpoint: Path, run_config: dict, steps: int) -> dict:
     """The policy metadata of a checkpoint before provenance: env, obs norm and train settings."""
-    with np.load(checkpoint / "obs_norm.npz") as z:
+    with np.load(checkpoint / OBS_NORM) as z:
         norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
     env_cfg = config_from_dict(run_config["env"])
     from lorm.envs.core import ACT_DIM, observation_size
@@ -99,8 +86,8 @@ def load_checkpoint_policy(checkpoint: Path | str) -> Policy:
     checkpoint = Path(checkpoint)
     run_dir = checkpoint.parent.parent
     meta = checkpoint_metadata(checkpoint, read_run_config(run_dir), int(checkpoint.name))
-    model = PPO.load(checkpoint / "model.zip", device="cpu")
-    policy = Policy(checkpoint / "model.zip", model, meta)
+    model = PPO.load(checkpoint / MODEL, device="cpu")
+    policy = Policy(checkpoint / MODEL, model, meta)
     policy.name = f"{run_dir.name}@{int(checkpoint.name)}"
     return policy
 
@@ -146,8 +133,6 @@ def reference_files(cfg: LormConfig) -> list[Path]:
 
 def _wall_at(run_dir: Path, steps: int) -> float | None:
     """Training wall-clock [s] of the run when it reached ``steps`` (its learning curve)."""
-    from lorm.training.train import read_progress
-
     rows = [r for r in read_progress(run_dir) if r["steps"] <= steps]
     return rows[-1]["wall_s"] if rows else None
 
@@ -289,7 +274,7 @@ def export_run(
     }
     meta["description"] = describe(env_cfg, chosen)
     meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]))
-    return write_policy_files(ckpts[chosen] / "model.zip", out, meta)
+    return write_policy_files(ckpts[chosen] / MODEL, out, meta)
 
 
 REGRESSION_SEED = 7  # neither a selection seed nor a reported one

@@ -17,6 +17,7 @@ import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.envs.core import ACT_DIM, observation_size
+from lorm.run_folder import MODEL, OBS_NORM, POLICY, is_checkpoint
 from lorm.utils import atomic_write_text
 
 FORMAT_VERSION = 1
@@ -42,7 +43,7 @@ def write_policy_files(model_zip: Path, out: Path, meta: dict) -> Path:
 
 def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: dict) -> Path:
     """Copy a checkpoint's model to ``out`` (.zip) and write its ``.json`` metadata beside it."""
-    with np.load(checkpoint / "obs_norm.npz") as z:
+    with np.load(checkpoint / OBS_NORM) as z:
         norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
     meta = {
         "format_version": FORMAT_VERSION,
@@ -52,7 +53,7 @@ def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: 
         "obs_norm": norm,
         "train": train_info,
     }
-    return write_policy_files(checkpoint / "model.zip", out, meta)
+    return write_policy_files(checkpoint / MODEL, out, meta)
 
 
 class Policy:
@@ -94,9 +95,9 @@ class ControllerPolicy:
 def resolve_policy_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix != ".zip" and path.is_dir():
-        if (path / "model.zip").is_file() and (path / "obs_norm.npz").is_file():
+        if is_checkpoint(path):
             return path  # a checkpoint folder RUN/checkpoints/<steps>
-        path = path / "policy.zip"
+        path = path / POLICY  # a run folder
     if path.exists():
         return path
     shipped = shipped_policies()

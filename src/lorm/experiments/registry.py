@@ -54,7 +54,8 @@ class Experiment:
     base: dict[str, Any] = field(default_factory=dict)  # env overrides shared by every variant
     conditions: tuple[Condition, ...] = (PLAIN,)
     metrics: tuple[str, ...] = ("mean_speed_mps", "relative_deviation")  # table columns
-    curves: tuple[str, ...] = ("ep_rew_mean",)  # learning curves plotted (columns of progress.csv)
+    # Learning curves plotted: columns of progress.csv (lorm.run_folder.PROGRESS_FIELDS).
+    curves: tuple[str, ...] = ("ep_rew_mean",)
     total_steps: int = 1_500_000  # env steps per training run
 
 

@@ -2,7 +2,7 @@
 
 Layout of the output folder (``OUT/NAME/``)::
 
-    VARIANT/seedS/            a training run folder (see lorm.training), resumed when it exists
+    VARIANT/seedS/            a training run folder (see lorm.run_folder), resumed when it exists
     VARIANT/seedS/eval.json   metrics of every evaluation episode of its final policy
     results.json, results.md  the table: every variant x condition, mean +- std over training seeds
     curves.png                the learning curves: mean over training seeds, with a +-std band
@@ -48,6 +48,17 @@ from lorm.experiments.registry import (
     Condition,
     Experiment,
     Variant,
+)
+from lorm.run_folder import (
+    CONFIG,
+    EVAL_CACHE,
+    POLICY_META,
+    TEMP_CHECKPOINTS,
+    has_latest,
+    latest_checkpoint,
+    policy_path,
+    read_progress,
+    read_run_config,
 )
 from lorm.utils import atomic_write_text, environment_versions
 
@@ -104,13 +115,13 @@ def evaluation_key(
     seeds and steps, and every condition's label with its complete env config. A cached evaluation
     is reused only when all of it is equal, so a retrained policy or a changed condition setting
     is evaluated again even under the same labels."""
-    trained = config_from_dict(json.loads((run_dir / "policy.json").read_text())["env_config"])
+    trained = config_from_dict(json.loads((run_dir / POLICY_META).read_text())["env_config"])
     conditions = [
         {"label": c.label, "env": _jsonable(config_to_dict(condition_config(trained, c)))}
         for c in exp.conditions
     ]
     return {
-        "policy": policy_identity(run_dir / "policy.zip"),
+        "policy": policy_identity(policy_path(run_dir)),
         "seeds": list(eval_seeds),
         "steps": eval_steps,
         "conditions": conditions,
@@ -121,8 +132,8 @@ def cached_evaluation(
     run_dir: Path, exp: Experiment, eval_seeds: Sequence[int], eval_steps: int
 ) -> dict | None:
     """The run's eval.json if it holds this evaluation (:func:`evaluation_key`), else None."""
-    cache = run_dir / "eval.json"
-    if not cache.exists() or not (run_dir / "policy.zip").exists():
+    cache = run_dir / EVAL_CACHE
+    if not cache.exists() or not policy_path(run_dir).exists():
         return None
     try:
         saved = json.loads(cache.read_text())
@@ -150,7 +161,7 @@ def evaluate_run(
         return saved
     start = time.perf_counter()
     key = evaluation_key(run_dir, exp, eval_seeds, eval_steps)
-    policy = load_policy(run_dir / "policy.zip")
+    policy = load_policy(policy_path(run_dir))
     episodes: dict[str, list[dict]] = {}
     for condition in exp.conditions:
         cfg = condition_config(policy.env_config, condition)
@@ -159,7 +170,7 @@ def evaluate_run(
             for s in eval_seeds
         ]
     result = {"key": key, "episodes": episodes, "wall_s": round(time.perf_counter() - start, 3)}
-    atomic_write_text(run_dir / "eval.json", json.dumps(result, indent=1, default=str))
+    atomic_write_text(run_dir / EVAL_CACHE, json.dumps(result, indent=1, default=str))
     return _jsonable(result)
 
 
@@ -424,22 +435,20 @@ def plot_curves(exp: Experiment, curves: dict[str, list[list[dict]]], out: Path)
 def finished_steps(run_dir: Path, total_steps: int) -> tuple[bool, int | None]:
     """(whether the run reached ``total_steps`` and exported its policy, its latest checkpoint's
     steps or None when it has none)."""
-    from lorm.training.train import latest_checkpoint
-
-    latest = latest_checkpoint(run_dir) if (run_dir / "latest.json").exists() else None
+    latest = latest_checkpoint(run_dir) if has_latest(run_dir) else None
     steps = None if latest is None else latest[0]
-    done = steps is not None and steps >= total_steps and (run_dir / "policy.zip").exists()
+    done = steps is not None and steps >= total_steps and policy_path(run_dir).exists()
     return done, steps
 
 
 def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None:
     """A finished run folder under ``out`` (any experiment) trained with exactly these configs."""
     wanted = _jsonable({"env": config_to_dict(env_cfg), "train": dataclasses.asdict(train_cfg)})
-    for config_path in sorted(out.glob(f"*/*/seed{train_cfg.seed}/config.json")):
+    for config_path in sorted(out.glob(f"*/*/seed{train_cfg.seed}/{CONFIG}")):
         run = config_path.parent
         try:
-            saved = json.loads(config_path.read_text())
-        except (OSError, json.JSONDecodeError):
+            saved = read_run_config(run)
+        except (OSError, ValueError):  # unreadable or corrupt: not a twin
             continue
         if {"env": saved.get("env"), "train": saved.get("train")} != wanted:
             continue
@@ -451,8 +460,6 @@ def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None
 def collect_run(job: RunJob, run_dir: Path) -> tuple[dict, list[dict]]:
     """(the finished run's evaluation with its seed, learning-curve summaries, samples and
     training wall-clock; its learning curve)."""
-    from lorm.training import read_progress
-
     result = dict(evaluate_run(run_dir, job.experiment, job.eval_seeds, job.eval_steps))
     progress = read_progress(run_dir)
     result["seed"] = job.seed
@@ -518,7 +525,9 @@ def run_experiment(
                 # Training is deterministic for a given config and seed (the same run gives the
                 # same policy), so an identical finished run of another experiment is reused.
                 log(f"{tag}: reusing the identical run {twin}")
-                shutil.copytree(twin, run_dir, ignore=shutil.ignore_patterns("eval.json", ".tmp-*"))
+                shutil.copytree(
+                    twin, run_dir, ignore=shutil.ignore_patterns(EVAL_CACHE, TEMP_CHECKPOINTS)
+                )
                 finished = True
             else:
                 state = "resuming" if resume else "training"

@@ -1,4 +1,7 @@
-"""``lorm train``: PPO on the batched LORM env, with a complete, resumable run folder."""
+"""``lorm train``: PPO on the batched LORM env, with a complete, resumable run folder.
+
+The folder's format (file names, checkpoints, config.json, progress.csv) is that of
+:mod:`lorm.run_folder`; this module writes it."""
 
 from __future__ import annotations
 
@@ -18,45 +21,32 @@ from lorm.envs.config import LormConfig, config_to_dict
 from lorm.export import git_state
 from lorm.policies import export_policy
 from lorm.robot.constants import CONTROL_DT
+from lorm.run_folder import (
+    ENV_STATE,
+    MODEL,
+    OBS_NORM,
+    TRAINING_STATE,
+    RunLock,
+    append_progress,
+    checkpoint_name,
+    checkpoints_dir,
+    clean_run,
+    has_latest,
+    has_resume_state,
+    latest_checkpoint,
+    policy_path,
+    read_progress,
+    read_run_config,
+    run_leftovers,
+    stale_temp_checkpoints,
+    temp_checkpoint_dir,
+    tensorboard_dir,
+    truncate_progress,
+    write_latest,
+    write_run_config,
+)
 from lorm.training.presets import TrainConfig
-from lorm.utils import atomic_write_text, environment_versions
-
-PROGRESS_FIELDS = (
-    "steps", "wall_s", "ep_rew_mean", "ep_len_mean", "forward_speed_mps", "samples_per_s",
-)  # fmt: skip
-
-
-def read_progress(run_dir: Path | str) -> list[dict[str, float]]:
-    """The learning curve of a run (RUN/progress.csv): one row per PPO update, oldest first.
-
-    A last line cut short by a killed run is skipped."""
-    path = Path(run_dir) / "progress.csv"
-    if not path.exists():
-        return []
-    rows = []
-    lines = path.read_text().splitlines()
-    for line in lines[1:]:
-        values = line.split(",")
-        if len(values) != len(PROGRESS_FIELDS):
-            continue
-        try:
-            rows.append({k: float(v) for k, v in zip(PROGRESS_FIELDS, values, strict=True)})
-        except ValueError:
-            continue
-    return rows
-
-
-def _progress_line(values) -> str:
-    """One line of progress.csv (``values`` in PROGRESS_FIELDS order)."""
-    return ",".join(f"{v:.6g}" for v in values) + "\n"
-
-
-def _truncate_progress(run_dir: Path, steps: int) -> None:
-    """On resume, drop the curve rows past the checkpoint the run continues from."""
-    kept = [r for r in read_progress(run_dir) if r["steps"] <= steps]
-    text = ",".join(PROGRESS_FIELDS) + "\n"
-    text += "".join(_progress_line(r[k] for k in PROGRESS_FIELDS) for r in kept)
-    atomic_write_text(run_dir / "progress.csv", text)
+from lorm.utils import environment_versions
 
 
 def _activation(name: str):
@@ -84,20 +74,19 @@ def _save_checkpoint(run_dir: Path, model, venv, steps: int, state: dict | None 
 
     ``state`` (from :func:`_resume_state`, taken at a rollout boundary) adds what an exact
     continuation needs: env_state.npz and training_state.pkl (RESUME_FILES)."""
-    ckpt_root = run_dir / "checkpoints"
-    final = ckpt_root / f"{steps:012d}"
-    tmp = ckpt_root / f".tmp-{steps:012d}-{os.getpid()}"
+    final = checkpoints_dir(run_dir) / checkpoint_name(steps)
+    tmp = temp_checkpoint_dir(run_dir, steps)
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    model.save(tmp / "model.zip")
-    _save_obs_norm(venv, tmp / "obs_norm.npz")
+    model.save(tmp / MODEL)
+    _save_obs_norm(venv, tmp / OBS_NORM)
     if state is not None:
         np.savez(tmp / ENV_STATE, **state["env"])
         with open(tmp / TRAINING_STATE, "wb") as fh:
             pickle.dump(state["training"], fh, protocol=pickle.HIGHEST_PROTOCOL)
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
-    atomic_write_text(run_dir / "latest.json", json.dumps({"steps": steps, "path": final.name}))
+    write_latest(run_dir, steps, final)
     return final
 
 
@@ -132,9 +121,6 @@ def _load_obs_norm(venv, path: Path) -> None:
 
 
 # --- exact continuation ------------------------------------------------------------------------
-ENV_STATE = "env_state.npz"  # the simulations (LormVecEnv.get_state), plain arrays
-TRAINING_STATE = "training_state.pkl"  # SB3, VecNormalize, VecMonitor, generators, callback
-RESUME_FILES = (ENV_STATE, TRAINING_STATE)
 # SB3 attributes that carry over from one rollout to the next and that PPO.load does not restore
 # as they were (it drops _last_obs so that learn() resets the env).
 SB3_STATE = (
@@ -213,10 +199,6 @@ def _resume_state(model, venv, callback) -> dict:
     return {"env": base.get_state(), "training": training}
 
 
-def _has_resume_state(ckpt: Path) -> bool:
-    return all((ckpt / name).exists() for name in RESUME_FILES)
-
-
 def _restore_resume_state(ckpt: Path, model, venv) -> dict:
     """Restore a checkpoint's RESUME_FILES into a freshly loaded model and its env; returns the
     callback's saved counters. The global generators come last: loading the model reseeds them."""
@@ -241,8 +223,6 @@ def _restore_resume_state(ckpt: Path, model, venv) -> dict:
 
 
 FIRST_CHECKPOINT = 20_000  # [env steps] the first checkpoint comes at min(this, checkpoint_every)
-RUN_FILES = ("config.json", "progress.csv", "latest.json", "policy.zip", "policy.json")
-RUN_DIRS = ("checkpoints", "tb")
 
 
 def signal_name(signum: int) -> str:
@@ -253,120 +233,6 @@ def signal_name(signum: int) -> str:
 
 class TrainingInterrupted(Exception):
     """SIGINT or SIGTERM stopped training after a checkpoint was written."""
-
-
-def checkpoint_ok(path: Path) -> bool:
-    """Whether a checkpoint folder is complete and readable (model archive and normalisation, and
-    the state of an exact continuation when it has one: both RESUME_FILES or neither)."""
-    import zipfile
-
-    try:
-        if not zipfile.is_zipfile(path / "model.zip"):
-            return False
-        with zipfile.ZipFile(path / "model.zip") as z:
-            if z.testzip() is not None:
-                return False
-        with np.load(path / "obs_norm.npz") as z:
-            z["mean"], z["var"]
-        present = [(path / name).exists() for name in RESUME_FILES]
-        if any(present):
-            if not all(present):
-                return False
-            with np.load(path / ENV_STATE) as z:
-                z["mj_state"], z["rngs"]
-            return _training_state_ok(path / TRAINING_STATE)
-        return True
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
-        return False
-
-
-def _training_state_ok(path: Path) -> bool:
-    try:
-        with open(path, "rb") as fh:
-            return isinstance(pickle.load(fh), dict)
-    except Exception:  # a damaged pickle can raise almost anything
-        return False
-
-
-def latest_checkpoint(run_dir: Path, warn=None) -> tuple[int, Path] | None:
-    """The newest complete checkpoint: the one latest.json points at, or, when that one is
-    damaged (a truncated archive, say), the newest complete one before it, reported to ``warn``.
-    None when the run has no checkpoint; ValueError when every checkpoint is damaged."""
-    pointer = run_dir / "latest.json"
-    root = run_dir / "checkpoints"
-    if not pointer.exists() and not root.is_dir():
-        return None
-    try:
-        info = json.loads(pointer.read_text())
-        steps, path = int(info["steps"]), root / info["path"]
-    except (OSError, ValueError, KeyError):
-        steps, path = None, None
-    if path is not None and checkpoint_ok(path):
-        return steps, path
-    found = sorted(
-        (int(p.name), p) for p in root.glob("[0-9]*") if p.name.isdigit() and checkpoint_ok(p)
-    ) if root.is_dir() else []  # fmt: skip
-    if steps is not None:
-        found = [f for f in found if f[0] < steps]
-    if not found:
-        if path is None and not pointer.exists():
-            return None
-        raise ValueError(f"{run_dir}: every checkpoint is damaged; the run cannot be resumed")
-    if warn is not None:
-        what = (
-            f"checkpoint {path.name} is damaged" if path is not None else "latest.json is damaged"
-        )
-        warn(f"{run_dir}: {what}; continuing from the previous one, {found[-1][1].name}")
-    return found[-1]
-
-
-def run_leftovers(run_dir: Path) -> list[str]:
-    """Files of a run already in ``run_dir``."""
-    return [n for n in (*RUN_FILES, *RUN_DIRS) if (run_dir / n).exists()]
-
-
-def clean_run(run_dir: Path) -> None:
-    """Delete a run's files from ``run_dir`` (only those, nothing else in the folder)."""
-    for name in RUN_FILES:
-        (run_dir / name).unlink(missing_ok=True)
-    for name in RUN_DIRS:
-        shutil.rmtree(run_dir / name, ignore_errors=True)
-
-
-class RunLock:
-    """An exclusive lock on a run folder (``RUN/.lock``, flock): a second writer is refused."""
-
-    def __init__(self, run_dir: Path):
-        self.path = run_dir / ".lock"
-        self.fh = None
-
-    def __enter__(self):
-        import fcntl
-
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.fh = open(self.path, "a+")
-        try:
-            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            self.fh.seek(0)
-            holder = self.fh.read().strip() or "another process"
-            self.fh.close()
-            raise FileExistsError(
-                f"{self.path.parent} is being written by another training ({holder}); "
-                "wait for it or choose another --out"
-            ) from None
-        self.fh.seek(0)
-        self.fh.truncate()
-        self.fh.write(f"pid {os.getpid()}")
-        self.fh.flush()
-        return self
-
-    def __exit__(self, *exc):
-        import fcntl
-
-        fcntl.flock(self.fh, fcntl.LOCK_UN)
-        self.fh.close()
-        return False
 
 
 def compare_saved(saved: dict, new: dict, what: str, allow=()) -> None:
@@ -542,12 +408,7 @@ class ProgressCallback(BaseCallback):
         speed = np.mean(self.ep_speeds[-100:]) if self.ep_speeds else float("nan")
         wall = self.start_wall_s + elapsed - self.timing["eval"]
         row = (self.num_timesteps, wall, rew, length, speed, sps)
-        path = self.run_dir / "progress.csv"
-        new = not path.exists()
-        with open(path, "a") as fh:  # appended whole lines; read_progress skips a cut-off one
-            if new:
-                fh.write(",".join(PROGRESS_FIELDS) + "\n")
-            fh.write(_progress_line(row))
+        append_progress(self.run_dir, row)
         if self.bar is not None:
             self.bar.set_postfix_str(
                 f"{sps:,.0f} steps/s  ep_rew {rew:.1f}  ep_len {length:.0f}  speed {speed:.3f} m/s"
@@ -621,7 +482,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
         raise FileNotFoundError(f"--resume: no checkpoint in {run_dir} (no latest.json)")
     if not resume:
         leftovers = run_leftovers(run_dir)
-        if leftovers and (run_dir / "latest.json").exists() and not clean:
+        if leftovers and has_latest(run_dir) and not clean:
             raise FileExistsError(
                 f"{run_dir} already holds a run; pass --resume to continue it, --overwrite to "
                 "delete it, or choose another --out"
@@ -634,7 +495,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
         clean_run(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     if existing is not None:
-        saved = json.loads((run_dir / "config.json").read_text())
+        saved = read_run_config(run_dir)
         new = json.loads(json.dumps(config_record, default=str))
         compare_saved(saved["env"], new["env"], "env")
         compare_saved(saved["train"], new["train"], "training", allow=("total_steps", "nthread"))
@@ -650,24 +511,24 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
             saved["train"].update(total_steps=cfg.total_steps, nthread=cfg.nthread)
             saved.setdefault("resumed", []).append({"command": config_record["command"],
                                                     "total_steps": cfg.total_steps})  # fmt: skip
-            atomic_write_text(run_dir / "config.json", json.dumps(saved, indent=2, default=str))
+            write_run_config(run_dir, saved)
     else:
-        atomic_write_text(run_dir / "config.json", json.dumps(config_record, indent=2, default=str))
+        write_run_config(run_dir, config_record)
 
-    for stale in (run_dir / "checkpoints").glob(".tmp-*"):  # left by a run killed mid-save
+    for stale in stale_temp_checkpoints(run_dir):  # left by a run killed mid-save
         shutil.rmtree(stale, ignore_errors=True)
     venv = make_vec_env(env_cfg, cfg)
     start_steps, start_wall_s, callback_state = 0, 0.0, None
     if existing is not None:
         start_steps, ckpt = existing
-        _truncate_progress(run_dir, start_steps)
+        truncate_progress(run_dir, start_steps)
         earlier = read_progress(run_dir)
         start_wall_s = earlier[-1]["wall_s"] if earlier else 0.0
-        _load_obs_norm(venv, ckpt / "obs_norm.npz")
+        _load_obs_norm(venv, ckpt / OBS_NORM)
         model = PPO.load(
-            ckpt / "model.zip", env=venv, device="cpu", tensorboard_log=str(run_dir / "tb")
+            ckpt / MODEL, env=venv, device="cpu", tensorboard_log=str(tensorboard_dir(run_dir))
         )
-        if _has_resume_state(ckpt):
+        if has_resume_state(ckpt):
             callback_state = _restore_resume_state(ckpt, model, venv)
         elif start_steps < cfg.total_steps:
             warn(
@@ -683,7 +544,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
             gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, max_grad_norm=cfg.max_grad_norm,
             policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": _activation(cfg.activation),
                            "log_std_init": cfg.log_std_init},
-            tensorboard_log=str(run_dir / "tb"), seed=cfg.seed, device="cpu", verbose=0,
+            tensorboard_log=str(tensorboard_dir(run_dir)), seed=cfg.seed, device="cpu", verbose=0,
         )  # fmt: skip
     remaining = cfg.total_steps - start_steps
     if remaining > 0:
@@ -727,5 +588,5 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
             stats["steps"] = callback.checkpoint_steps - start_steps
     steps, ckpt = latest_checkpoint(run_dir, warn=warn)
     return export_policy(
-        ckpt, run_dir / "policy.zip", env_cfg, train_info={"steps": steps, **asdict(cfg)}
+        ckpt, policy_path(run_dir), env_cfg, train_info={"steps": steps, **asdict(cfg)}
     )
