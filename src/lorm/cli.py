@@ -20,6 +20,7 @@ from lorm.envs.config import (
     TASKS,
     PushConfig,
 )  # fmt: skip
+from lorm.experiments.runner import EVAL_STEPS
 from lorm.robot.servo import SERVO_MODELS
 from lorm.symmetry import MIRROR_MODES
 from lorm.terrain import MAX_ANGLE, TERRAINS, X_MAX, X_MIN, TerrainConfig
@@ -109,9 +110,13 @@ def _writable(flag: str, folder: Path) -> None:
         raise CliError(f"{flag}: cannot write in {folder} ({path} is not a writable folder)")
 
 
-def _add_terrain_args(p: argparse.ArgumentParser, default: str | None = "plain") -> None:
+def _add_terrain_args(
+    p: argparse.ArgumentParser, default: str | None = "plain", given: str | None = None
+) -> None:
+    """--terrain and the flags that shape it. ``default`` is the parser's default; ``given``
+    says what an absent --terrain means when that is not ``default`` (the policy's, say)."""
     d = _TERRAIN_DEFAULTS
-    given = f"default {default}" if default else "default: the policy's or the config's"
+    given = given or f"default {default}"
     p.add_argument("--terrain", default=default, help=f"terrain: {', '.join(TERRAINS)} ({given})")
     p.add_argument(
         "--angle", type=float,
@@ -250,7 +255,9 @@ _REFERENCE_OPTIONS = {
     "eval": {"terrain", "angle", "amplitude", "terrain_seed", "steps", "json", "plots", "servo",
              "heading_feedback"},
 }  # fmt: skip
-_REFERENCE_DEFAULTS = {"terrain": "plain", "steps": 1440, "json": False, "heading_feedback": False}
+_REFERENCE_DEFAULTS = {
+    "terrain": "plain", "steps": EVAL_STEPS, "json": False, "heading_feedback": False,
+}  # fmt: skip
 
 
 def _check_reference_args(args) -> None:
@@ -399,9 +406,19 @@ def _read_config_file(path: str) -> dict:
     return {k: v or {} for k, v in data.items()}
 
 
+def _train_env_defaults():
+    """lorm train's env config before --config and the flags: the defaults with
+    TRAINING_DEFAULTS (the paper's action noise sigma = 0.01), as every experiment's run."""
+    from lorm.envs.config import config_from_dict
+    from lorm.experiments.registry import TRAINING_DEFAULTS
+
+    return config_from_dict(dict(TRAINING_DEFAULTS))
+
+
 def cmd_train(args) -> None:
     from lorm.envs.config import config_from_dict
-    from lorm.training import get_preset, train
+    from lorm.experiments.registry import TRAINING_DEFAULTS
+    from lorm.training import TrainConfig, get_preset, train
 
     if not args.out:
         raise CliError("--out must name a run folder; got an empty name")
@@ -418,12 +435,12 @@ def cmd_train(args) -> None:
                 env_base = config_from_dict({**saved["env"], **file_cfg["env"]})
             train_over = {k: v for k, v in saved["train"].items() if k != "preset"}
             train_over.update(file_cfg.get("train") or {})
-            preset_default = saved["train"].get("preset", "fast")
+            preset_default = saved["train"].get("preset", TrainConfig.preset)
         else:
             # Training defaults to the paper's action noise (sigma = 0.01); file and flags override.
-            env_base = config_from_dict({"action_noise_std": 0.01, **(file_cfg.get("env") or {})})
+            env_base = config_from_dict({**TRAINING_DEFAULTS, **(file_cfg.get("env") or {})})
             train_over = dict(file_cfg.get("train", {}))
-            preset_default = "fast"
+            preset_default = TrainConfig.preset
     except ValueError as exc:
         raise CliError(f"{where}: env: {_one_line(exc)}") from None
     env_cfg = _env_config_from_args(args, env_base)
@@ -901,12 +918,17 @@ def _default_results(out: str) -> list[Path]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from lorm.envs.config import RandomizationConfig
     from lorm.evaluation.runner import DEFAULT_EVAL_COMMAND
+    from lorm.experiments.runner import BACKENDS, EVAL_SEEDS
     from lorm.export import DEFAULT_SELECTION_SEEDS, SELECTION_RULES
+    from lorm.robot.constants import CONTROL_DT
     from lorm.training.presets import PRESETS, TrainConfig
     from lorm.training.train import FIRST_CHECKPOINT
 
     train_defaults = TrainConfig()
+    train_env = _train_env_defaults()  # what the env flags of lorm train change
+    control_steps = f"control steps of {CONTROL_DT * 1000:g} ms"
     steps = _integer(1, 10**7)
     seed = _integer(0)
     parser = _Parser(
@@ -916,11 +938,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"lorm {lorm.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def servo_option(p, default: str | None = "webots") -> None:
-        given = default or "the policy's or the config's"
+    def servo_option(p, default: str | None = "webots", given: str | None = None) -> None:
+        given = given or f"default {default}"  # what an absent --servo means
         p.add_argument(
             "--servo", choices=SERVOS, default=default,
-            help=f"servo model: {', '.join(SERVOS)} (default {given})",
+            help=f"servo model: {', '.join(SERVOS)} ({given})",
         )  # fmt: skip
 
     p = sub.add_parser("info", help="robot model figures")
@@ -933,10 +955,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="PNG file to write")
     p.add_argument(
         "--x", type=_real(X_MIN, X_MAX, "m"), default=0.0,
-        help=f"where to stand along the terrain [m] in [{X_MIN:g}, {X_MAX:g}] (default 0)",
+        help=f"where to stand along the terrain [m] in [{X_MIN:g}, {X_MAX:g}] "
+        "(default %(default)g)",
     )  # fmt: skip
-    p.add_argument("--width", type=_integer(16, 4096), default=800, help="[pixels] (default 800)")
-    p.add_argument("--height", type=_integer(16, 4096), default=600, help="[pixels] (default 600)")
+    p.add_argument(
+        "--width", type=_integer(16, 4096), default=800,
+        help="image width [pixels] in [16, 4096] (default %(default)s)",
+    )  # fmt: skip
+    p.add_argument(
+        "--height", type=_integer(16, 4096), default=600,
+        help="image height [pixels] in [16, 4096] (default %(default)s)",
+    )  # fmt: skip
     servo_option(p)
     p.set_defaults(func=cmd_render_pose)
 
@@ -948,54 +977,77 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     _add_terrain_args(p)
     p.add_argument(
-        "--steps", type=steps, default=1440, help="eval: control steps of 32 ms (default 1440)"
+        "--steps",
+        type=steps,
+        default=EVAL_STEPS,
+        help=f"eval: {control_steps} (default %(default)s)",
     )
     p.add_argument("--json", action="store_true", help="eval: print JSON instead of text")
     p.add_argument(
         "--out", help="output file (build, build-grid: .npz, default the packaged file; plot: "
         ".png, default reference_cycle.png)",
     )  # fmt: skip
-    p.add_argument("--plots", help="eval: folder for PNG plots")
+    p.add_argument("--plots", help="eval: folder for PNG plots (default: no plots)")
     servo_option(p)
     p.add_argument(
         "--heading-feedback", action="store_true", help="eval: steer with the engine's turn command"
     )
     p.set_defaults(func=cmd_reference)
 
-    def env_options(p, terrain_default=None):
-        base = (
-            "the policy's"
-            if terrain_default is None and p.prog.endswith("eval")
-            else "the config's"
+    def env_options(p, defaults) -> None:
+        """The env flags; ``defaults`` is the config they change (lorm train's, without
+        --config), or None for lorm eval, where an absent flag keeps the policy's setting."""
+
+        def default(get, name: str = "") -> str:  # what an absent flag means
+            if defaults is not None:
+                return f"default {get(defaults)}"
+            if name in _EVAL_NO_EFFECT:  # lorm eval refuses it
+                return f"refused by lorm eval: {_EVAL_NO_EFFECT[name]}"
+            return "default the policy's"
+
+        p.add_argument(
+            "--task", choices=TASKS, help=f"{', '.join(TASKS)} ({default(lambda c: c.task)})"
         )
-        p.add_argument("--task", choices=TASKS, help=f"{', '.join(TASKS)} (default {base})")
         p.add_argument(
             "--target-speed", type=float,
-            help="v_t of task track [m/s] in (0, 2] (paper: 0.313, 0.156)",
+            help=f"v_t of task track [m/s] in (0, 2] ({default(lambda c: c.target_speed)}; "
+            "paper: 0.313, 0.156)",
         )  # fmt: skip
-        p.add_argument("--symmetry", choices=SYMMETRY_MODES, help=f"(default {base})")
+        p.add_argument(
+            "--symmetry", choices=SYMMETRY_MODES,
+            help="none; reference: the symmetrized reference; reference+state-action: also "
+            f"mirrored states and actions at phases 9-17 ({default(lambda c: c.symmetry)})",
+        )  # fmt: skip
         p.add_argument(
             "--mirror", choices=MIRROR_MODES,
-            help=f"state mirror of symmetry reference+state-action (default {base})",
+            help="state mirror of symmetry reference+state-action "
+            f"({default(lambda c: c.mirror)})",
         )  # fmt: skip
         p.add_argument(
             "--init", choices=INIT_MODES,
-            help=f"rsi: random phase of the reference; fsi: phase 0 (default {base})",
+            help=f"rsi: random phase of the reference; fsi: phase 0 ({default(lambda c: c.init)})",
         )  # fmt: skip
-        p.add_argument(
-            "--noise", type=float,
-            help="action noise std [rad] in [0, 1] (train default 0.01, eval default 0)",
-        )  # fmt: skip
-        p.add_argument("--l-max", type=float, help="L_max of Eq. 20, task fast [m] in (0, 0.2]")
-        p.add_argument(
-            "--w-imitation",
-            type=float,
-            help="w_I of Eq. 19 in [0, 1] (w_T = 1 - w_I; default 0.62)",
+        noise = (
+            f"default {defaults.action_noise_std:g}, the paper's"
+            if defaults is not None
+            else "default 0: an evaluation has no training noise"
         )
-        servo_option(p, default=None)
+        p.add_argument("--noise", type=float, help=f"action noise std [rad] in [0, 1] ({noise})")
+        p.add_argument(
+            "--l-max", type=float,
+            help="L_max of Eq. 20, task fast [m] in (0, 0.2] "
+            f"({default(lambda c: c.l_max, 'l_max')})",
+        )  # fmt: skip
+        p.add_argument(
+            "--w-imitation", type=float,
+            help="w_I of Eq. 19 in [0, 1] (w_T = 1 - w_I; "
+            f"{default(lambda c: c.rewards.imitation, 'w_imitation')})",
+        )  # fmt: skip
+        servo_option(p, default=None, given=default(lambda c: c.servo))
         p.add_argument(
             "--max-episode-steps", type=int,
-            help="T_limit of Eq. 28 [control steps] >= 1 (default 1000)",
+            help="T_limit of Eq. 28 [control steps] >= 1 "
+            f"({default(lambda c: c.max_episode_steps, 'max_episode_steps')})",
         )  # fmt: skip
         p.add_argument(
             "--push", type=float, nargs=2, metavar=("FX", "FY"),
@@ -1013,17 +1065,21 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(
             "--command-reference", choices=COMMAND_REFERENCES,
             help="task command: the engine's cycle for the command (grid) or the paper's one "
-            "cycle for every command (fixed)",
+            f"cycle for every command (fixed) ({default(lambda c: c.command.reference)})",
         )  # fmt: skip
-        _add_terrain_args(p, terrain_default)
+        _add_terrain_args(p, None, given=default(lambda c: c.terrain.name))
 
     p = sub.add_parser("train", help="train a LORM policy with PPO")
-    env_options(p)
+    env_options(p, train_env)
     p.add_argument(
         "--preset", choices=tuple(PRESETS),
-        help="fast: ours for 2 cores; paper: Table 1 (default fast)",
+        help=f"fast: ours for 2 cores; paper: Table 1 (default {TrainConfig.preset})",
     )  # fmt: skip
-    p.add_argument("--config", help="YAML or TOML file with 'env' and 'train' sections")
+    p.add_argument(
+        "--config",
+        help="YAML or TOML file with 'env' and 'train' sections (e.g. examples/walk.toml); its "
+        "values replace the defaults shown here, and flags replace its values (default: none)",
+    )  # fmt: skip
     p.add_argument(
         "--total-steps", type=int, help=f"env steps (default {train_defaults.total_steps})"
     )
@@ -1052,11 +1108,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("eval", help="evaluate a policy with the paper's metrics")
     p.add_argument("policy", help="policy file, run folder or shipped name (see `lorm policies`)")
-    env_options(p)
+    env_options(p, None)
     p.add_argument(
-        "--steps", type=steps, default=1440, help="control steps of 32 ms (default 1440)"
+        "--steps", type=steps, default=EVAL_STEPS, help=f"{control_steps} (default %(default)s)"
     )
-    p.add_argument("--seed", type=seed, default=0, help="episode seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="episode seed (default %(default)s)")
     p.add_argument(
         "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
         help="commanded policies: hold v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left +); "
@@ -1065,23 +1121,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--command-schedule", metavar="FILE",
         help="commanded policies: text file of rows 't vx vy wz' (s, m/s, m/s, rad/s), each "
-        "held until the next; e.g. examples/walk-schedule.txt",
+        "held until the next; e.g. examples/walk-schedule.txt (default: one held --command)",
+    )  # fmt: skip
+    model = RandomizationConfig()  # the model's own factors: no randomization
+    p.add_argument(
+        "--mass-scale", type=float,
+        help="robot unlike the model: × every link mass, in [0.1, 10] "
+        f"(default {model.mass_scale[0]:g}: the model)",
     )  # fmt: skip
     p.add_argument(
-        "--mass-scale", type=float, help="robot unlike the model: × every link mass, in [0.1, 10]"
-    )
+        "--friction", type=float,
+        help="robot unlike the model: contact friction, in [0.01, 10] "
+        f"(default {model.friction[0]:g}: the model)",
+    )  # fmt: skip
     p.add_argument(
-        "--friction", type=float, help="robot unlike the model: contact friction, in [0.01, 10]"
-    )
-    p.add_argument(
-        "--kp-scale", type=float, help="robot unlike the model: × every servo kp, in [0.1, 10]"
-    )
+        "--kp-scale", type=float,
+        help="robot unlike the model: × every servo kp, in [0.1, 10] "
+        f"(default {model.kp_scale[0]:g}: the model)",
+    )  # fmt: skip
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--plots", help="folder for PNG plots, named POLICY_<plot>.png")
-    p.add_argument("--video", help="MP4 file (H.264)")
+    p.add_argument(
+        "--plots", help="folder for PNG plots, named POLICY_<plot>.png (default: no plots)"
+    )
+    p.add_argument("--video", help="MP4 file (H.264) (default: no video)")
     p.add_argument(
         "--save-rollout", metavar="FILE.npz",
-        help="write the episode (lorm.evaluation.Rollout) for `lorm view --rollout FILE.npz`",
+        help="write the episode (lorm.evaluation.Rollout) for `lorm view --rollout FILE.npz` "
+        "(default: not written)",
     )  # fmt: skip
     p.set_defaults(func=cmd_eval)
 
@@ -1095,8 +1161,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="policy file, run folder, checkpoint, .onnx or shipped name (see `lorm policies`)",
     )  # fmt: skip
     p.add_argument("--rollout", metavar="FILE.npz", help="replay a recorded episode instead "
-                   "(lorm eval --save-rollout FILE.npz)")  # fmt: skip
-    _add_terrain_args(p, default=None)  # the policy's or the rollout's ground unless given
+                   "(lorm eval --save-rollout FILE.npz; default: the policy walks live)")  # fmt: skip
+    _add_terrain_args(p, default=None, given="default the policy's or the rollout's")
     p.add_argument(
         "--command", type=float, nargs=3, metavar=("VX", "VY", "WZ"),
         help="commanded policies: the starting v_x [m/s], v_y [m/s] (left +), ω_z [rad/s] (left "
@@ -1106,14 +1172,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--reference", action="store_true",
         help="the open-loop reference gait walks beside the policy (translucent robot)",
     )  # fmt: skip
-    p.add_argument("--seed", type=int, default=0, help="episode seed, as lorm eval's (default 0)")
     p.add_argument(
-        "--port", type=int, default=0, help="HTTP port (default 0: the first free one from 8080)"
+        "--seed", type=int, default=0, help="episode seed, as lorm eval's (default %(default)s)"
     )
     p.add_argument(
+        "--port", type=int, default=0,
+        help="HTTP port (default %(default)s: the first free one from 8080)",
+    )  # fmt: skip
+    p.add_argument(
         "--host", default="127.0.0.1",
-        help="interface to listen on (default 127.0.0.1; 0.0.0.0 for other machines: the viewer "
-        "has no authentication)",
+        help="interface to listen on (default %(default)s; 0.0.0.0 for other machines: the "
+        "viewer has no authentication)",
     )  # fmt: skip
     p.add_argument(
         "--light", action="store_true",
@@ -1126,7 +1195,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--refresh-regression", nargs="+", metavar="POLICY",
         help="maintainers: re-record the regression episode of these policies (after a change "
-        "that alters trajectories on purpose)",
+        "that alters trajectories on purpose; default: none)",
     )  # fmt: skip
     p.set_defaults(func=cmd_policies)
 
@@ -1139,10 +1208,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="training run folder (lorm train --out RUN), or with --onnx only a policy file or "
         "shipped name",
     )  # fmt: skip
-    p.add_argument("--out", help="policy file to write from a run, NAME.zip (+ NAME.json)")
+    p.add_argument(
+        "--out",
+        help="policy file to write from a run, NAME.zip (+ NAME.json) (default: none; a run "
+        "needs it)",
+    )  # fmt: skip
     p.add_argument(
         "--onnx", metavar="OUT.onnx",
-        help="also write an ONNX graph (raw observation -> action), OUT.npz and OUT.json",
+        help="also write an ONNX graph (raw observation -> action), OUT.npz and OUT.json "
+        "(default: none)",
     )  # fmt: skip
     p.add_argument(
         "--steps", type=_integer(1), help="the checkpoint at these env steps (default: the latest)"
@@ -1159,11 +1233,9 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--candidates", type=_integer(1, 1000), default=4,
-        help="last checkpoints compared (default 4)",
+        help="last checkpoints compared, in [1, 1000] (default %(default)s)",
     )  # fmt: skip
     p.set_defaults(func=cmd_export)
-
-    from lorm.experiments.runner import EVAL_STEPS
 
     p = sub.add_parser(
         "experiment",
@@ -1173,20 +1245,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="list the experiments; run (or resume) one; table: tabulate finished runs; "
                    "report: the verdict on every claim of the paper (docs/REPRODUCTION.md)")  # fmt: skip
     p.add_argument("name", nargs="?", help="experiment name (see `lorm experiment list`)")
+    p.add_argument("--out", default="runs/experiments", help="output folder (default %(default)s)")
     p.add_argument(
-        "--out", default="runs/experiments", help="output folder (default runs/experiments)"
-    )
-    p.add_argument("--seeds", type=seed, nargs="+", default=[0], help="training seeds (default 0)")
+        "--seeds", type=seed, nargs="+", default=[train_defaults.seed],
+        help=f"training seeds (default {train_defaults.seed})",
+    )  # fmt: skip
     p.add_argument(
         "--total-steps", type=_integer(1), help="env steps per run (default: the experiment's)"
     )
     p.add_argument(
-        "--eval-seeds", type=seed, nargs="+", default=[10, 11, 12],
-        help="evaluation seeds (default 10 11 12)",
+        "--eval-seeds", type=seed, nargs="+", default=list(EVAL_SEEDS),
+        help=f"evaluation seeds (default {' '.join(map(str, EVAL_SEEDS))})",
     )  # fmt: skip
     p.add_argument(
         "--eval-steps", type=steps, default=EVAL_STEPS,
-        help=f"control steps per evaluation episode (default {EVAL_STEPS})",
+        help=f"{control_steps} per evaluation episode (default %(default)s)",
     )  # fmt: skip
     p.add_argument(
         "--num-envs", type=int,
@@ -1194,7 +1267,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
-        "--backend", choices=("local", "ray"), default="local",
+        "--backend", choices=BACKENDS, default="local",
         help="local: the runs one after the other here (default); ray: each (variant, seed) run "
         "as a task on a Ray cluster (pip install 'lorm[cluster]')",
     )  # fmt: skip
@@ -1209,7 +1282,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--page", type=Path, default=Path("docs/REPRODUCTION.md"),
-        help="report: the page to write (default docs/REPRODUCTION.md)",
+        help="report: the page to write (default %(default)s)",
     )  # fmt: skip
     p.set_defaults(func=cmd_experiment)
 
@@ -1218,9 +1291,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "demo", help="evaluate the shipped policy against the reference, with plots and video"
     )
-    p.add_argument("--out", default="lorm-demo", help="output folder (default lorm-demo)")
+    p.add_argument("--out", default="lorm-demo", help="output folder (default %(default)s)")
     p.add_argument(
-        "--steps", type=steps, default=1440, help="control steps of 32 ms (default 1440)"
+        "--steps", type=steps, default=EVAL_STEPS, help=f"{control_steps} (default %(default)s)"
     )
     p.add_argument(
         "--policy",
