@@ -11,7 +11,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import lorm.envs  # noqa: F401  (registers lorm/DarwinOP-v0)
@@ -146,30 +146,68 @@ def argvs(draw):
     return argv
 
 
-@pytest.fixture(scope="module")
-def stubbed_cli(tmp_path_factory):
-    """main() with the work replaced by _Reached and the shipped policy loaded once."""
-    import functools
+# Where the work of each subcommand starts, past the validation of its input: (module, name).
+WORK = (
+    ("lorm.training", "train"), ("lorm.evaluation.runner", "run_episode"),
+    ("lorm.experiments", "run_experiment"), ("lorm.experiments.report", "write_report"),
+    ("lorm.viz.video", "render_still"), ("lorm.robot.model", "build_model"),
+    ("lorm.robot.info", "robot_info"), ("lorm.demo", "run_demo"),
+    ("lorm.evaluation.engine", "evaluate_engine"), ("lorm.reference.record", "record_reference"),
+    ("lorm.reference.commanded", "record_reference_grid"),
+    ("lorm.viz.plots", "plot_reference_cycle"), ("lorm.viz.plots", "write_all_plots"),
+    ("lorm.export", "export_run"), ("lorm.export", "refresh_regression"),
+    ("lorm.export_onnx", "export_onnx"), ("lorm.viz.viewer", "PolicyScene"),
+    ("lorm.viz.viewer", "RolloutScene"), ("lorm.viz.viewer", "LiveViewer"),
+)  # fmt: skip
 
-    import lorm.demo
-    import lorm.evaluation.runner
-    import lorm.experiments
+
+def _offline_getaddrinfo(real):
+    """socket.getaddrinfo without the network: numeric and local names only (lorm view's --host
+    check would otherwise ask DNS about random text)."""
+    import socket
+
+    def lookup(host, port, *args, **kwargs):
+        if host in ("localhost", "") or all(c in "0123456789.:abcdefABCDEF" for c in str(host)):
+            try:
+                return real(host or None, port, *args, flags=socket.AI_NUMERICHOST, **kwargs)
+            except (socket.gaierror, UnicodeError):
+                if host != "localhost":
+                    raise
+                return real("127.0.0.1", port, *args, **kwargs)
+        raise socket.gaierror(socket.EAI_NONAME, "Name or service not known")
+
+    return lookup
+
+
+@pytest.fixture(scope="module")
+def cli_up_to_validation(tmp_path_factory):
+    """(main(), its working folder): main() with the work of every subcommand replaced by
+    _Reached, the shipped policy loaded once, run in an empty folder that must stay empty."""
+    import functools
+    import importlib
+    import socket
+
     import lorm.policies
-    import lorm.training
-    import lorm.viz.video
     from lorm.cli import main
 
     def reached(*args, **kwargs):
         raise _Reached
 
     mp = pytest.MonkeyPatch()
-    for module, name in ((lorm.training, "train"), (lorm.evaluation.runner, "run_episode"),
-                         (lorm.experiments, "run_experiment"), (lorm.viz.video, "render_still")):  # fmt: skip
-        mp.setattr(module, name, reached)
+    for module, name in WORK:
+        mp.setattr(importlib.import_module(module), name, reached)
     mp.setattr(lorm.policies, "load_policy", functools.lru_cache(lorm.policies.load_policy))
-    mp.chdir(tmp_path_factory.mktemp("cli"))
-    yield main
+    mp.setattr(socket, "getaddrinfo", _offline_getaddrinfo(socket.getaddrinfo))
+    folder = tmp_path_factory.mktemp("cli")
+    mp.chdir(folder)
+    yield main, folder
     mp.undo()
+
+
+@pytest.fixture(scope="module")
+def stubbed_cli(cli_up_to_validation):
+    """main() with the work replaced by _Reached and the shipped policy loaded once."""
+    return cli_up_to_validation[0]
 
 
 @settings(max_examples=40, deadline=None,
@@ -186,6 +224,92 @@ def test_the_command_line_accepts_or_refuses_in_one_line(argv, stubbed_cli, caps
     assert rc == 2, (argv, rc, err)
     lines = [line for line in err.splitlines() if line.strip() and "warning:" not in line]
     assert len(lines) == 1 and "error:" in lines[0], (argv, err)
+
+
+def _subcommands():
+    from lorm.cli import build_parser
+    from lorm.cli_reference import subcommands
+
+    return {name: parser for name, (parser, _) in subcommands(build_parser()).items()}
+
+
+SUBCOMMANDS = _subcommands()
+# Every option that takes a value, of every subcommand, from the parser itself.
+OPTIONS = [
+    (name, action)
+    for name, parser in SUBCOMMANDS.items()
+    for action in parser._actions
+    if action.option_strings and action.nargs != 0 and action.help != "==SUPPRESS=="
+]
+# Valid values for the positional arguments without choices (those with choices are drawn).
+POSITIONAL = {"policy": "fast-plain", "source": "fast-plain", "name": "table4-symmetry"}
+ADVERSARIAL = st.one_of(
+    st.sampled_from(["nan", "NaN", "inf", "-inf", "+inf", "1e309", "-1e309", "1e308", "-1", "-0",
+                     "0", "-5.5", "1e18", "99999999999999999999", "", " ", "abc", "None", "True",
+                     "[1, 2]", "{}", "0x10", "1_000", "½", "-", "x.png", "x.zip", "run"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(2**80), 2**80).map(str),
+    st.text(max_size=8),
+)  # fmt: skip
+
+
+def _positionals(command: str, pick: int) -> list[str]:
+    argv = []
+    for action in SUBCOMMANDS[command]._actions:
+        if action.option_strings:
+            continue
+        if action.choices:
+            argv.append(list(action.choices)[pick % len(action.choices)])
+        elif action.nargs != "?" or pick % 2 == 0:
+            argv.append(POSITIONAL[action.dest])
+    return argv
+
+
+def _given(action, values: list[str]) -> list[str]:
+    """``values`` cut or repeated to what the option takes."""
+    n = action.nargs
+    count = 1 if n in (None, "?") else n if isinstance(n, int) else len(values)
+    return [values[k % len(values)] for k in range(count)]
+
+
+@pytest.mark.parametrize(
+    ("command", "action"), OPTIONS, ids=[f"{c} {a.option_strings[0]}" for c, a in OPTIONS]
+)
+@settings(max_examples=4, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
+@example(values=["nan"], pick=0)
+@example(values=["inf"], pick=1)
+@example(values=["-inf"], pick=2)
+@example(values=["1e309"], pick=3)
+@example(values=["-1"], pick=0)
+@example(values=[""], pick=1)
+@example(values=["abc"], pick=2)
+@given(values=st.lists(ADVERSARIAL, min_size=1, max_size=3), pick=st.integers(0, 11))
+def test_every_option_of_every_subcommand_refuses_bad_values_in_one_line(
+    command, action, values, pick, cli_up_to_validation, capsys
+):
+    """Adversarial values for each option that takes one, through main() up to the validation:
+    accepted (the stubbed work is reached, or a listing is printed) or refused with exit code 2
+    in exactly one line; never a traceback, and nothing is written."""
+    main, folder = cli_up_to_validation
+    argv = [
+        command,
+        *_positionals(command, pick),
+        action.option_strings[0],
+        *_given(action, values),
+    ]
+    try:
+        rc = main(argv)
+    except _Reached:
+        rc = None
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err, (argv, err)
+    assert list(folder.iterdir()) == [], (argv, "wrote", list(folder.iterdir()))
+    if rc in (None, 0):  # valid input: the work (stubbed) would start, or --help / a listing
+        return
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert rc == 2, (argv, rc, err)
+    assert len(lines) == 1 and lines[0].startswith("lorm: error: "), (argv, err)
 
 
 # --- env.step -----------------------------------------------------------------------------------
