@@ -218,10 +218,12 @@ def is_checkpoint(path: Path | str) -> bool:
 
 
 def _numbered(run_dir: Path) -> list[Path]:
+    """The checkpoint folders of a run (named by their steps), fewest steps first."""
     root = checkpoints_dir(run_dir)
     if not root.is_dir():
         return []
-    return sorted(p for p in root.glob("[0-9]*") if p.name.isdigit())
+    found = [p for p in root.glob("[0-9]*") if p.name.isdigit()]
+    return sorted(found, key=lambda p: (int(p.name), p))
 
 
 def list_checkpoints(run_dir: Path | str) -> dict[int, Path]:
