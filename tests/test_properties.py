@@ -187,6 +187,7 @@ def cli_up_to_validation(tmp_path_factory):
     import importlib
     import socket
 
+    import lorm.cli
     import lorm.policies
     from lorm.cli import main
 
@@ -198,6 +199,8 @@ def cli_up_to_validation(tmp_path_factory):
         mp.setattr(importlib.import_module(module), name, reached)
     mp.setattr(lorm.policies, "load_policy", functools.lru_cache(lorm.policies.load_policy))
     mp.setattr(socket, "getaddrinfo", _offline_getaddrinfo(socket.getaddrinfo))
+    parser = lorm.cli.build_parser()  # one parser for every call (building it is the slow part)
+    mp.setattr(lorm.cli, "build_parser", lambda: parser)
     folder = tmp_path_factory.mktemp("cli")
     mp.chdir(folder)
     yield main, folder
