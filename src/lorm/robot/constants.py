@@ -1,6 +1,6 @@
 """Every name and physical constant of the simulated Darwin-OP, in one place.
 
-Sources are ``shared/darwin-op/FACTS.md`` (cited by section, e.g. "FACTS §1a") and the LORM paper
+Sources are ``docs/FACTS.md`` (cited by section, e.g. "FACTS §1a") and ``docs/PAPER.md``, the paper
 (cited by table or equation). Sizes of observations and actions elsewhere are derived from these
 tuples, never typed in.
 
