@@ -44,3 +44,25 @@ def test_shipped_policy_reproduces_its_recorded_episode(name):
     assert got["max_heading_deviation_deg"] == pytest.approx(
         want["max_heading_deviation_deg"], rel=0.05, abs=2.0
     ), name
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_policy_was_trained_with_its_example_config(name):
+    """examples/NAME.toml, read as `lorm train --config examples/NAME.toml` reads it, gives exactly
+    the env and training settings recorded in the policy's metadata (so the documented command
+    trains it again; training is deterministic per seed)."""
+    import dataclasses
+    from pathlib import Path
+
+    from lorm.cli import build_parser, train_configs
+    from lorm.envs.config import config_to_dict
+
+    config = Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml"
+    assert config.is_file(), f"{name} has no examples/{name}.toml to train it"
+    args = build_parser().parse_args(["train", "--config", str(config), "--out", "runs/unused"])
+    env_cfg, train_cfg = train_configs(args)
+    meta = json.loads(SHIPPED[name].with_suffix(".json").read_text())
+    as_json = lambda obj: json.loads(json.dumps(obj))  # noqa: E731  (tuples -> lists)
+    assert as_json(config_to_dict(env_cfg)) == meta["env_config"]
+    recorded = {k: v for k, v in meta["train"].items() if k != "steps"}
+    assert as_json(dataclasses.asdict(train_cfg)) == recorded

@@ -416,9 +416,23 @@ def _train_env_defaults():
 
 
 def cmd_train(args) -> None:
+    from lorm.training import train
+
+    env_cfg, cfg = train_configs(args)
+    out = train(
+        env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv,
+        clean=args.overwrite,
+    )  # fmt: skip
+    print(f"policy written to {out}")
+
+
+def train_configs(args):
+    """The env and training configs ``lorm train`` runs with for these parsed arguments: the
+    defaults, then the config file (or, with --resume, the run's saved settings), then the flags.
+    Checks everything and raises CliError before any work."""
     from lorm.envs.config import config_from_dict
     from lorm.experiments.registry import TRAINING_DEFAULTS
-    from lorm.training import TrainConfig, get_preset, train
+    from lorm.training import TrainConfig, get_preset
 
     if not args.out:
         raise CliError("--out must name a run folder; got an empty name")
@@ -452,12 +466,7 @@ def cmd_train(args) -> None:
         get_preset(preset, **train_over)
     except ValueError as exc:
         raise CliError(f"{where}: train: {_one_line(exc)}") from None
-    cfg = _train_config_from_args(args, preset, train_over)
-    out = train(
-        env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv,
-        clean=args.overwrite,
-    )  # fmt: skip
-    print(f"policy written to {out}")
+    return env_cfg, _train_config_from_args(args, preset, train_over)
 
 
 _TRAIN_FLAGS = ("total_steps", "seed", "num_envs", "nthread", "checkpoint_every")
