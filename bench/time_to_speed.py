@@ -10,6 +10,7 @@ the PPO update. Evaluation time is measured separately and not counted as traini
     python bench/time_to_speed.py                    # one seed, stops by itself within 20 minutes
     python bench/time_to_speed.py --seeds 3          # median and spread over seeds 0, 1, 2
     python bench/time_to_speed.py --preset paper     # the Table 1 settings
+    python bench/time_to_speed.py --preset tuned     # the Optuna study's settings (docs/TUNING.md)
 
 The last line printed is one JSON object with the keys time_to_0_3_s, time_to_0_488_s (null where
 not reached), steps_to_0_488, samples_per_s (medians over seeds).
@@ -33,6 +34,7 @@ from lorm.evaluation.runner import run_episode
 from lorm.policies import export_policy, load_policy
 from lorm.run_folder import latest_checkpoint
 from lorm.training import get_preset, train
+from lorm.training.presets import PRESETS
 
 THRESHOLDS = (0.3, 0.488)  # [m/s] the second is the paper's fast walk (Table 4)
 
@@ -123,7 +125,7 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--seeds", type=int, default=1)
-    parser.add_argument("--preset", default="fast", choices=("fast", "paper"))
+    parser.add_argument("--preset", default="fast", choices=tuple(PRESETS))
     parser.add_argument("--budget-minutes", type=float, default=18.0, help="training time per seed")
     parser.add_argument("--checkpoint-every", type=int, default=200_000)
     parser.add_argument("--out", help="keep the run folders here (default: a temporary folder)")

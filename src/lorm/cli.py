@@ -1082,7 +1082,8 @@ def build_parser() -> argparse.ArgumentParser:
     env_options(p, train_env)
     p.add_argument(
         "--preset", choices=tuple(PRESETS),
-        help=f"fast: ours for 2 cores; paper: Table 1 (default {TrainConfig.preset})",
+        help="fast: ours for 2 cores; paper: Table 1; tuned: the Optuna study of docs/TUNING.md "
+        f"(default {TrainConfig.preset})",
     )  # fmt: skip
     p.add_argument(
         "--config",

@@ -123,6 +123,21 @@ PRESETS: dict[str, TrainConfig] = {
         log_std_init=0.0,
         normalize_obs=True,
     ),  # fmt: skip
+    # The Optuna study of docs/TUNING.md (bench/tune_fast.py, trial 4, tuned on seeds 100-115):
+    # many small gradient steps (minibatches of 256, 7 epochs) and a shorter horizon (gamma 0.98).
+    # Task fast reaches 0.488 m/s in a median of 105 s instead of about 200 s (seeds 0-2). Opt-in:
+    # the shipped policies and the experiments were trained with "fast".
+    "tuned": TrainConfig(
+        preset="tuned",
+        num_envs=32,
+        n_steps=64,
+        batch_size=256,
+        n_epochs=7,
+        learning_rate=0.00016241942004026325,  # the trial's values, unrounded
+        clip_range=0.3801523898399257,
+        gamma=0.98,
+        log_std_init=-1.2736239917813004,
+    ),  # fmt: skip
 }
 
 
