@@ -4,7 +4,8 @@ A run folder (``lorm train --out RUN``, format in :mod:`lorm.run_folder`) holds 
 (env and training settings, the training command), ``progress.csv`` (the learning curve with its
 wall-clock) and ``checkpoints/<steps>/`` (``model.zip``, ``obs_norm.npz``). :func:`export_run`
 picks one checkpoint, by its steps, the latest, or by a selection rule evaluated on *selection*
-seeds, and writes ``OUT.zip`` and ``OUT.json``. Every field of the JSON comes from the run or from this code:
+seeds, and writes ``OUT.zip`` and ``OUT.json``. Every field of the JSON comes from the run or from
+this code:
 
 =================  ==============================================================================
 key                meaning
@@ -51,8 +52,8 @@ from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.policies import FORMAT_VERSION, Policy, write_policy_files
 from lorm.run_folder import (
     MODEL,
-    OBS_NORM,
     list_checkpoints,
+    read_obs_norm,
     read_progress,
     read_run_config,
 )
@@ -64,8 +65,7 @@ SELECTION_COMMANDS = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0), (0.5, 0.0, 0.0), (0.2, 0
 
 def checkpoint_metadata(checkpoint: Path, run_config: dict, steps: int) -> dict:
     """The policy metadata of a checkpoint before provenance: env, obs norm and train settings."""
-    with np.load(checkpoint / OBS_NORM) as z:
-        norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
+    norm = read_obs_norm(checkpoint)
     env_cfg = config_from_dict(run_config["env"])
     from lorm.envs.core import ACT_DIM, observation_size
 

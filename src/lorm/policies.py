@@ -17,7 +17,7 @@ import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.envs.core import ACT_DIM, observation_size
-from lorm.run_folder import MODEL, OBS_NORM, POLICY, is_checkpoint
+from lorm.run_folder import MODEL, POLICY, is_checkpoint, read_obs_norm
 from lorm.utils import atomic_write_text
 
 FORMAT_VERSION = 1
@@ -43,8 +43,7 @@ def write_policy_files(model_zip: Path, out: Path, meta: dict) -> Path:
 
 def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: dict) -> Path:
     """Copy a checkpoint's model to ``out`` (.zip) and write its ``.json`` metadata beside it."""
-    with np.load(checkpoint / OBS_NORM) as z:
-        norm = {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
+    norm = read_obs_norm(checkpoint)
     meta = {
         "format_version": FORMAT_VERSION,
         "obs_dim": observation_size(env_cfg),

@@ -217,6 +217,12 @@ def is_checkpoint(path: Path | str) -> bool:
     return (path / MODEL).is_file() and (path / OBS_NORM).is_file()
 
 
+def read_obs_norm(checkpoint: Path | str) -> dict:
+    """A checkpoint's observation normalisation as policy metadata stores it: mean, var, clip."""
+    with np.load(Path(checkpoint) / OBS_NORM) as z:
+        return {"mean": z["mean"].tolist(), "var": z["var"].tolist(), "clip": float(z["clip"])}
+
+
 def _numbered(run_dir: Path) -> list[Path]:
     """The checkpoint folders of a run (named by their steps), fewest steps first."""
     root = checkpoints_dir(run_dir)

@@ -125,8 +125,8 @@ PRESETS: dict[str, TrainConfig] = {
     ),  # fmt: skip
     # The Optuna study of docs/TUNING.md (bench/tune_fast.py, trial 4, tuned on seeds 100-115):
     # many small gradient steps (minibatches of 256, 7 epochs) and a shorter horizon (gamma 0.98).
-    # Task fast reaches 0.488 m/s in a median of 105 s instead of about 200 s (seeds 0-2). Opt-in:
-    # the shipped policies and the experiments were trained with "fast".
+    # Task fast reaches 0.488 m/s in a median of 105 s instead of fast's 294 s (seeds 0-2, one
+    # machine). Opt-in: the shipped policies and the experiments were trained with "fast".
     "tuned": TrainConfig(
         preset="tuned",
         num_envs=32,
