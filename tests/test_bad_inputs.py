@@ -329,6 +329,18 @@ API_CASES = [
     (lambda: LormConfig(randomization={"terrains": [{"nam": "plain"}]}), "unknown randomization"),
     (lambda: LormConfig(randomization={"terrains": 5}), "randomization.terrains"),
     (lambda: LormConfig(randomization={"ramp_steps": -1}), "randomization.ramp_steps"),
+    (
+        lambda: LormConfig(randomization={"terrains": [{}, {}], "terrain_weights": [1]}),
+        "randomization.terrain_weights must be a list of 2",
+    ),
+    (
+        lambda: LormConfig(randomization={"terrains": [{}], "terrain_weights": [0]}),
+        "not all 0",
+    ),
+    (
+        lambda: LormConfig(randomization={"terrains": [{}], "terrain_weights": ["x"]}),
+        "randomization.terrain_weights must be numbers",
+    ),
     (lambda: LormConfig(randomization={"latency_max": 2}), "randomization.latency_max"),
     (lambda: LormConfig(task="command", symmetry="reference"), "state-action symmetry"),
     (lambda: TerrainConfig(name=None), "unknown terrain None"),

@@ -327,6 +327,19 @@ def test_each_simulation_stands_on_its_own_terrain():
     assert len(set(sim.terrain_id.tolist())) > 1
 
 
+def test_terrain_weights_set_the_odds_of_each_ground():
+    weighted = RandomizationConfig(terrains=MIXED, terrain_weights=(0.0, 3.0, 1.0))
+    sim = LormBatch(_cmd(seed=0, randomization=weighted), num_envs=16)
+    sim.reset()
+    assert 0 not in sim.terrain_id.tolist()  # weight 0: never drawn
+    draws = [sim.randomizer._terrain(np.random.default_rng(s)) for s in range(4000)]
+    counts = np.bincount(draws, minlength=3)
+    assert counts[0] == 0 and 2.7 < counts[1] / counts[2] < 3.3
+    equal = LormBatch(_cmd(seed=0, randomization=RandomizationConfig(terrains=MIXED)), num_envs=1)
+    rng_a, rng_b = np.random.default_rng(7), np.random.default_rng(7)
+    assert equal.randomizer._terrain(rng_a) == int(rng_b.integers(3))  # no weights: as before
+
+
 def test_full_latency_applies_the_previous_targets_for_the_whole_step():
     cfg = _cmd(seed=0, command=CommandConfig(fixed=(0.2, 0, 0)))
     late, now = LormBatch(cfg, num_envs=1), LormBatch(cfg, num_envs=1)

@@ -265,7 +265,8 @@ class RandomizationConfig:
     """Domain randomization, drawn per simulation at every reset; every range (1, 1) or 0 is off
     (the default, and what the paper's tasks use). Factors multiply the model's value.
 
-    ``terrains``: draw each episode's ground from these (empty: the config's ``terrain``).
+    ``terrains``: draw each episode's ground from these (empty: the config's ``terrain``), each as
+    often as the others, or in proportion to ``terrain_weights`` (one weight per terrain, in order).
 
     ``ramp_steps`` > 0 is a curriculum: over the first ``ramp_steps`` training samples every range
     widens linearly from the model's value to its full width, the latency, observation noise and
@@ -281,6 +282,7 @@ class RandomizationConfig:
     obs_noise: float = 0.0  # × OBS_NOISE_STD, Gaussian noise on the observed robot state
     latency_max: float = 0.0  # [control steps] the new targets apply after U(0, this) of a step
     terrains: tuple[TerrainConfig, ...] = ()
+    terrain_weights: tuple[float, ...] = ()  # relative odds of each terrain, () = equal odds
     ramp_steps: int = 0  # [training samples] curriculum length, 0 = full strength from the start
 
     def __post_init__(self) -> None:
@@ -308,6 +310,21 @@ class RandomizationConfig:
         if sum(t.name == "uneven" for t in terrains) > 1:
             raise ValueError("randomization.terrains can hold one uneven terrain at most")
         object.__setattr__(self, "terrains", terrains)
+        weights = self.terrain_weights
+        if isinstance(weights, tuple | list) and len(weights) == 0:
+            object.__setattr__(self, "terrain_weights", ())
+        else:
+            if not isinstance(weights, tuple | list) or len(weights) != len(terrains):
+                raise ValueError(
+                    f"randomization.terrain_weights must be a list of {len(terrains)} numbers, one "
+                    f"per terrain of randomization.terrains; got {weights!r}"
+                )
+            if not all(is_number(w) and 0.0 <= w <= 1e6 for w in weights) or sum(weights) <= 0:
+                raise ValueError(
+                    "randomization.terrain_weights must be numbers in [0, 1e6], not all 0; "
+                    f"got {list(weights)!r}"
+                )
+            object.__setattr__(self, "terrain_weights", tuple(float(w) for w in weights))
 
     @property
     def model_terms(self) -> tuple[str, ...]:

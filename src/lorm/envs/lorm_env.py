@@ -119,7 +119,7 @@ class LormEnv(gym.Env):
     control latency of up to one step (the previous targets act for the first part of the step),
     Gaussian noise on the observed state (``OBS_NOISE_STD`` × ``obs_noise``) and, with
     ``terrains``, the episode's ground from a list (all laid in one model; a simulation collides
-    with its own only).
+    with its own only), with equal odds or the odds of ``terrain_weights``.
 
     ## Arguments
     ``gymnasium.make("lorm/DarwinOP-v0", config=LormConfig(...))`` or keyword overrides of any

@@ -15,7 +15,8 @@ kp_scale              actuator_gainprm[:, 0] (kp), actuator_biasprm[:, 1]  one f
 damping_scale         dof_damping of the 20 joints                        one factor per joint
 frictionloss_scale    dof_frictionloss of the 20 joints                   one factor per joint
 terrains              geom_contype / geom_conaffinity: 0 for the geoms    one terrain per episode
-                      of the other terrains                               (curriculum: the first
+                      of the other terrains                               (terrain_weights; the
+                                                                          curriculum: the first
                                                                           one, with odds 1 - s)
 latency_max           (not a model field) the step's first U(0, max)      substeps, per episode
                       substeps keep the previous targets
@@ -74,6 +75,14 @@ class DomainRandomizer:
             np.concatenate(terrain_geoms) if terrain_geoms else np.zeros(0, np.int64)
         )
 
+    def _terrain(self, rng) -> int:
+        """One episode's terrain index: equal odds, or ``terrain_weights``' proportions."""
+        weights = self.config.terrain_weights
+        if not weights:
+            return int(rng.integers(len(self.terrain_geoms)))
+        cumulative = np.cumsum(weights)
+        return int(np.searchsorted(cumulative, rng.uniform() * cumulative[-1], side="right"))
+
     def draw(
         self, ids: np.ndarray, rngs: list, strength: float = 1.0
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +130,7 @@ class DomainRandomizer:
                     values[self.joint_dofs] *= rng.uniform(*rng_range, size=len(self.joint_dofs))
                     f[name][i] = values
             if "geom_contype" in f:
-                k = int(rng.integers(len(self.terrain_geoms)))
+                k = self._terrain(rng)
                 if strength < 1.0 and rng.uniform() >= strength:
                     k = 0  # the curriculum's first ground
                 contype = self.base["geom_contype"].copy()
