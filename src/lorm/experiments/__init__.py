@@ -10,6 +10,7 @@ table4-symmetry                   Table 4, Figs. 10, 12(a)        no / reference
 fig11-tracking-symmetry           Figs. 11, 12(b)                 tracking 0.313, 0.156 m/s, with/without
 table5-noise                      Table 5                         training noise 0 / 0.01
 tables7-9-robustness              Tables 7-9, Figs. 15-22         terrains and pushes
+straightness-heading-band         Fig. 13                         Eq. 22's heading band 20 / 10 deg
 ================================  ==============================  =====================================
 
 See :mod:`lorm.experiments.registry` for every setting and :mod:`lorm.experiments.runner` for the

@@ -222,5 +222,21 @@ EXPERIMENTS: dict[str, Experiment] = {
             ),
             total_steps=2_500_000,
         ),
+        Experiment(
+            name="straightness-heading-band",
+            paper="Fig. 13",
+            question="Eq. 22's heading band, 20 deg (the paper) against 10 deg (task fast, plain): "
+            "the sideways drift is the heading wandering inside the band (bench/straightness.py).",
+            variants=(
+                Variant("band 20 deg", {"heading_penalty_deg": 20.0}, {"relative_deviation@plain": 0.014}),
+                Variant("band 10 deg", {"heading_penalty_deg": 10.0}),
+            ),  # fmt: skip
+            metrics=(
+                "mean_speed_mps",
+                "relative_deviation",
+                "max_heading_deviation_deg",
+                "falls",
+            ),
+        ),
     )
 }
