@@ -74,8 +74,12 @@ def summary(rows: list[dict]) -> dict:
     for key in rows[0]:
         values = [r[key] for r in rows if isinstance(r[key], float)]
         if values:
-            out[key] = {"mean": float(np.mean(values)), "std": float(np.std(values, ddof=1))
-                        if len(values) > 1 else 0.0, "min": min(values), "max": max(values)}
+            out[key] = {
+                "mean": float(np.mean(values)),
+                "std": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
+                "min": min(values),
+                "max": max(values),
+            }
     return out
 
 
@@ -95,7 +99,10 @@ def main() -> None:
             "max_heading_deg", "from_cycle_2")  # fmt: skip
     print("| episode | " + " | ".join(cols) + " |")
     print("|---" * (len(cols) + 1) + "|")
-    for name, row in [*((f"seed {s}", r) for s, r in zip(args.seeds, rows)), ("engine", engine)]:
+    for name, row in [
+        *((f"seed {s}", r) for s, r in zip(args.seeds, rows, strict=True)),
+        ("engine", engine),
+    ]:
         cells = [f"{row[c]:.4f}" if isinstance(row[c], float) else str(row[c]) for c in cols]
         print(f"| {name} | " + " | ".join(cells) + " |")
     print(json.dumps({

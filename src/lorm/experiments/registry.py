@@ -228,7 +228,11 @@ EXPERIMENTS: dict[str, Experiment] = {
             question="Eq. 22's heading band, 20 deg (the paper) against 10 deg (task fast, plain): "
             "the sideways drift is the heading wandering inside the band (bench/straightness.py).",
             variants=(
-                Variant("band 20 deg", {"heading_penalty_deg": 20.0}, {"relative_deviation@plain": 0.014}),
+                Variant(
+                    "band 20 deg",
+                    {"heading_penalty_deg": 20.0},
+                    {"relative_deviation@plain": 0.014},
+                ),
                 Variant("band 10 deg", {"heading_penalty_deg": 10.0}),
             ),  # fmt: skip
             metrics=(
