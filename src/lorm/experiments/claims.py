@@ -142,8 +142,7 @@ def paper_claims(height_m: float) -> tuple[Claim, ...]:
               (_OURS,), 16.2, better="lower", unit="deg"),
         Claim("Fig. 13", "relative (lateral) deviation, heading band 20 deg (the paper's)",
               "straightness-heading-band", "relative_deviation" + plain, ("band 20 deg",), 0.014,
-              better="lower", note="the same config as the row above, in the straightness "
-              "experiment (more evaluation seeds); bench/straightness.py splits the drift"),
+              better="lower", note="the row above's config; evaluation seeds 10-19"),
         # --- Table 6: speed normalized by the robot's height ------------------------------------
         _normalized("Table 6", "normalized speed on plain (speed / height)", t4,
                     "mean_speed_mps" + plain, _OURS, 0.488 / PAPER_HEIGHT_M, height_m,
