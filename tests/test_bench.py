@@ -107,3 +107,22 @@ def test_peer_bench_steps_envpool_and_prints_the_ratio(capsys):
     peer_envpool.main(["--num-envs", "4", "--threads", "1", "--seconds", "0.6", "--rounds", "1"])
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["ratio"] == min(summary["ratio_vs_zero"], summary["ratio_vs_random"]) > 0
+
+
+def test_straightness_splits_the_drift_into_heading_and_sideways_steps():
+    import straightness
+    from test_metrics import make_rollout
+
+    n, step, psi = 400, 0.02, 0.05
+    k = np.arange(n + 1)
+    along = np.column_stack([k * step * np.cos(psi), k * step * np.sin(psi)])
+    yaw = np.where(k == 0, 0.0, psi)  # turned by psi from the start, walking where it faces
+    turned = straightness.decompose(make_rollout(along, yaw))
+    assert turned["heading_part"] == pytest.approx(np.sin(psi), rel=1e-3)
+    assert turned["crab_part"] < 1e-3
+    assert turned["relative_deviation"] == pytest.approx(np.tan(psi), rel=1e-3)
+    assert turned["mean_heading_deg"] == pytest.approx(np.degrees(psi))
+    crabbing = straightness.decompose(make_rollout(along, 0.0))  # facing ahead, stepping sideways
+    assert crabbing["heading_part"] == 0.0
+    assert crabbing["crab_part"] == pytest.approx(np.tan(psi), rel=1e-3)
+    assert crabbing["from_cycle_2"] == pytest.approx(np.tan(psi), rel=1e-3)
