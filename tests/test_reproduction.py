@@ -96,13 +96,24 @@ def test_the_page_judges_measured_claims_and_says_not_run_for_the_rest(tmp_path)
     assert "ours 0.4651 m" in page and "## Capable environments (Table 10)" in page
 
 
-def test_report_from_the_shipped_results_files(tmp_path, capsys):
+def test_report_from_the_shipped_results_files(tmp_path, capsys, monkeypatch):
     out = tmp_path / "REPRODUCTION.md"
-    files = [str(p) for p in sorted(DOCS.glob("*.json"))]
+    monkeypatch.chdir(DOCS.parents[1])  # the page names the files as the command was given them
+    files = [f"docs/experiments/{p.name}" for p in sorted(DOCS.glob("*.json"))]
     assert files
     assert main(["experiment", "report", "--results", *files, "--page", str(out)]) == 0
     page = out.read_text()
-    assert "inconclusive (n=1)" in page and "reproduced** |" not in page  # one seed each
+    assert page == (DOCS.parent / "REPRODUCTION.md").read_text()  # the committed page is current
+    for row in page.splitlines():  # a claim's verdict follows its experiment's number of seeds
+        name = next((n for n in EXPERIMENTS if f"| {n}: `" in row), None)
+        if name is None or "not run" in row:
+            continue
+        seeds = json.loads((DOCS / f"{name}.json").read_text())["seeds"]
+        assert ("inconclusive (n=1)" in row) == (len(seeds) == 1), row
+    straight = json.loads((DOCS / "straightness-heading-band.json").read_text())["rows"][0]
+    mean, std = straight["relative_deviation@plain"], straight["std"]["relative_deviation@plain"]
+    assert mean - std > 0.014  # worse than the paper's 1.4 % by more than the spread:
+    assert "| **not reproduced** | straightness-heading-band: `relative_deviation@plain` |" in page
     table4 = json.loads((DOCS / "table4-symmetry.json").read_text())
     speed = next(r for r in table4["rows"] if r["variant"].startswith("no symm"))
     assert f"{speed['mean_speed_mps@plain']:.3f} m/s (n=1)" in page  # ours, from the file
