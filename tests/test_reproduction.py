@@ -72,6 +72,14 @@ def test_the_verdict_rule():
     assert verdict(order, {"a": (0.4, 0.02, n), "b": (0.5, 0.02, n)}) == "not reproduced"
     assert verdict(order, {"a": (0.6, 0.02, n), "b": (0.5, 0.02, 2)}) == "inconclusive (n=2)"
     assert verdict(order, {"a": (0.6, 0.02, n)}) == "not run"
+    # a walk cut short by a fall: a value claim is not reproduced, an order claim inconclusive
+    assert verdict(low, {"a": (0.2, 0.05, n)}, fell=True) == "not reproduced (falls)"
+    assert (
+        verdict(order, {"a": (0.6, 0.02, n), "b": (0.5, 0.02, n)}, True) == "inconclusive (falls)"
+    )
+    assert verdict(value, {"a": (0.9, None, 1)}, fell=True) == "inconclusive (n=1)"
+    falls = Claim("T", "no fall", "x", "falls@plain", ("a",), 0.0, better="lower")
+    assert verdict(falls, {"a": (1.0, 0.0, n)}, fell=True) == "not reproduced"  # judged as ever
 
 
 def _results(name: str, rows: list[dict], seeds=(0, 1, 2)) -> dict:

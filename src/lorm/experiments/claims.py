@@ -32,7 +32,10 @@ RULE = (
     "inconclusive in between. An *order* claim (the paper's variant A better than B, for each "
     "pair it names) is **reproduced** when every pair goes the paper's way by more than the sum "
     "of the two spreads (|m_A − m_B| > s_A + s_B), **not reproduced** when some pair goes the "
-    "other way by more than that, and inconclusive otherwise. **not run**: no results file has "
+    "other way by more than that, and inconclusive otherwise. A claim on another metric than the "
+    "falls, measured where some episode of ours fell (the paper's walk there did not), is **not "
+    "reproduced (falls)** for a value and **inconclusive (falls)** for an order: a walk cut "
+    "short by a fall is not the walk the paper measured. **not run**: no results file has "
     "the experiment, the variant has no finished run, or the results predate the metric."
 )
 
@@ -65,14 +68,19 @@ class Claim:
         return tuple(dict.fromkeys(v for pair in self.pairs for v in pair))
 
 
-def verdict(claim: Claim, stats: dict[str, tuple[float | None, float | None, int]]) -> str:
+def verdict(
+    claim: Claim, stats: dict[str, tuple[float | None, float | None, int]], fell: bool = False
+) -> str:
     """The verdict of :data:`RULE` for a claim, given ``stats[variant] = (mean, std, n)`` of its
-    column (already scaled); a variant missing from ``stats`` or without a mean was not run."""
+    column (already scaled); a variant missing from ``stats`` or without a mean was not run.
+    ``fell``: an episode of one of the claim's variants fell under the claim's condition."""
     if any(stats.get(v) is None or stats[v][0] is None for v in claim.all_variants):
         return "not run"
     n = min(stats[v][2] for v in claim.all_variants)
     if n < MIN_SEEDS:
         return f"inconclusive (n={n})"
+    if fell and not claim.column.startswith("falls@"):
+        return "not reproduced (falls)" if claim.kind == "value" else "inconclusive (falls)"
     sign = 1.0 if claim.better == "higher" else -1.0
     if claim.kind == "value":
         mean, std, _ = stats[claim.variants[0]]

@@ -115,15 +115,29 @@ def format_paper(claim: Claim) -> str:
 
 
 def _verdict_cell(text: str) -> str:
-    return f"**{text}**" if text in ("reproduced", "not reproduced") else text
+    return f"**{text}**" if _kind(text) in ("reproduced", "not reproduced") else text
+
+
+def claim_fell(claim: Claim, results: dict[str, tuple[Path, dict]]) -> bool:
+    """Whether an evaluation episode of one of the claim's variants fell under its condition."""
+    if claim.experiment not in results or "@" not in claim.column:
+        return False
+    falls = "falls@" + claim.column.split("@", 1)[1]
+    rows = {row["variant"]: row for row in results[claim.experiment][1]["rows"]}
+    return any((rows.get(v) or {}).get(falls) for v in claim.all_variants)
+
+
+def _kind(verdict_text: str) -> str:
+    """The verdict without its qualifier (n=..., falls), as the summary counts it."""
+    return verdict_text.split(" (", 1)[0]
 
 
 def build_report(results: dict[str, tuple[Path, dict]], height_m: float) -> str:
     """The page's Markdown."""
     claims = paper_claims(height_m) + capable_claims()
     judged = [(c, claim_stats(c, results)) for c in claims]
-    verdicts = [verdict(c, s) for c, s in judged]
-    counts = Counter("inconclusive" if v.startswith("inconclusive") else v for v in verdicts)
+    verdicts = [verdict(c, s, claim_fell(c, results)) for c, s in judged]
+    counts = Counter(_kind(v) for v in verdicts)
     lines = [
         "# Reproduction of the paper's claims",
         "",
@@ -233,7 +247,7 @@ def _table10(results) -> list[str]:
         stats = claim_stats(claim, results)
         lines.append(
             f"| {name} | {variant} | {condition} | {format_ours(claim, stats)} | "
-            f"{_verdict_cell(verdict(claim, stats))} | ✓ |"
+            f"{_verdict_cell(verdict(claim, stats, claim_fell(claim, results)))} | ✓ |"
         )
     return lines
 
