@@ -55,7 +55,7 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
     from pathlib import Path
 
     from lorm.cli import build_parser, train_configs
-    from lorm.envs.config import config_to_dict
+    from lorm.envs.config import config_from_dict, config_to_dict
 
     config = Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml"
     assert config.is_file(), f"{name} has no examples/{name}.toml to train it"
@@ -63,6 +63,9 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
     env_cfg, train_cfg = train_configs(args)
     meta = json.loads(SHIPPED[name].with_suffix(".json").read_text())
     as_json = lambda obj: json.loads(json.dumps(obj))  # noqa: E731  (tuples -> lists)
-    assert as_json(config_to_dict(env_cfg)) == meta["env_config"]
+    # the recorded settings read back (a field added since takes its default, which by its
+    # definition leaves the training as it was)
+    recorded_env = as_json(config_to_dict(config_from_dict(meta["env_config"])))
+    assert as_json(config_to_dict(env_cfg)) == recorded_env
     recorded = {k: v for k, v in meta["train"].items() if k != "steps"}
     assert as_json(dataclasses.asdict(train_cfg)) == recorded
