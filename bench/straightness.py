@@ -33,7 +33,11 @@ import time
 import numpy as np
 
 from lorm.evaluation.engine import evaluate_engine
-from lorm.evaluation.metrics import compute_metrics, heading_deviation_rad
+from lorm.evaluation.metrics import (
+    compute_metrics,
+    heading_deviation_rad,
+    start_frame_positions,
+)
 from lorm.evaluation.runner import evaluation_config, run_episodes
 from lorm.policies import load_policy
 from lorm.robot.constants import NUM_PHASES
@@ -43,10 +47,7 @@ def decompose(rollout) -> dict:
     """The columns of the module table for one rollout."""
     m = compute_metrics(rollout)
     psi = heading_deviation_rad(rollout)
-    yaw0 = float(rollout.euler[0, 2])
-    d = np.diff(rollout.base_pos[:, :2], axis=0)
-    c, s = math.cos(yaw0), math.sin(yaw0)
-    dx, dy = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]  # start frame
+    dx, dy = np.diff(start_frame_positions(rollout), axis=0).T  # per step, start frame
     forward = float(dx.sum())
     heading_y = float(np.sum(dx * np.sin(psi[1:])))
     crab_y = float(np.sum(dy * np.cos(psi[1:]) - dx * np.sin(psi[1:])))
