@@ -4,7 +4,7 @@ Conditions and pass rules: ``lorm.evaluation.walk_conditions.WALK_CONDITIONS`` (
 five speeds, turns, side steps, slopes, the slope series, uneven ground, pushes, a robot unlike the
 model) and the commanded schedule of ``examples/walk-schedule.txt`` (its plot is written to
 ``--plot``). Each condition runs 1440 control steps per seed. The shipped ``walk`` checkpoint was
-selected on seeds 100-102 (``lorm export --best command-tracking``): report on others.
+selected on seeds 100-102 (``lorm export --best ...``, the rule in its metadata): report on others.
 
     python bench/evaluate_walk.py                                 # walk, seeds 0 1 2
     python bench/evaluate_walk.py --policy runs/walk/checkpoints/000005000000 --seeds 0 1 2 3 4
@@ -15,20 +15,18 @@ Prints a markdown table and, last, one JSON object with every row.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
-from pathlib import Path
 
-from lorm.cli import read_command_schedule
-from lorm.evaluation.metrics import compute_metrics
-from lorm.evaluation.runner import evaluation_config, run_episodes
-from lorm.evaluation.walk_conditions import evaluate_conditions, markdown_table
+from lorm.evaluation.walk_conditions import (
+    evaluate_conditions,
+    evaluate_schedule,
+    markdown_table,
+    walk_score,
+)
 from lorm.policies import load_policy
 from lorm.viz.plots import plot_command_tracking
-
-SCHEDULE = Path(__file__).resolve().parent.parent / "examples" / "walk-schedule.txt"
 
 
 def main() -> None:
@@ -46,26 +44,17 @@ def main() -> None:
         log=lambda r: print(f"{r['condition']:24s} value {r['value']:.3f} falls {r['falls']} "
                             f"{'ok' if r['passed'] else 'MISSED'}", file=sys.stderr),
     )  # fmt: skip
-    rows = read_command_schedule(str(SCHEDULE))
-    cfg = evaluation_config(
-        policy.env_config,
-        command=dataclasses.replace(policy.env_config.command, fixed=None, schedule=rows),
-    )
-    episodes = run_episodes(policy, cfg, args.steps, args.seeds, policy.name)
-    falls = sum(r.fall_step is not None for r, _ in episodes)
-    schedule = {
-        "condition": "schedule: stand, 0.3 m/s, turn left, 0.5 m/s, stop",
-        "falls": falls, "seeds": list(args.seeds), "passed": falls == 0,
-        "metrics": [compute_metrics(r) for r, _ in episodes],
-    }  # fmt: skip
+    schedule, episodes = evaluate_schedule(policy, tuple(args.seeds), args.steps)
     plot_command_tracking(episodes[0][0], args.plot)
     print(markdown_table(results))
-    print(f"\nschedule ({SCHEDULE.name}): falls {falls}/{len(args.seeds)}; plot {args.plot}")
+    print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(args.seeds)}; "
+          f"plot {args.plot}")  # fmt: skip
     print(json.dumps({
         "policy": policy.name, "seeds": args.seeds, "steps": args.steps,
         "passed": sum(r["passed"] for r in results), "rows": len(results),
+        "score": walk_score(results, schedule),
         "wall_s": round(time.perf_counter() - start, 1), "conditions": results,
-        "schedule": {k: v for k, v in schedule.items() if k != "metrics"},
+        "schedule": schedule,
     }))  # fmt: skip
 
 

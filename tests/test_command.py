@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import warnings
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -471,3 +472,29 @@ def test_experiment_conditions_evaluate_a_commanded_policy_on_their_own_ground()
         assert cfg.command.fixed == (0.3, 0.0, 0.0) and cfg.randomization == RandomizationConfig()
         assert cfg.terrain == condition.env["terrain"] and cfg.pushes == condition.env["pushes"]
         assert cfg.action_noise_std == 0.0
+
+
+def test_walk_score_counts_rows_before_accuracy():
+    from lorm.evaluation.walk_conditions import walk_score
+
+    def row(passed, acc=(0.97, 0.97), fell=(False, False)):
+        return {"passed": passed, "tracking_accuracy": list(acc), "fell": list(fell)}
+
+    ok = {"passed": True}
+    all_met = walk_score([row(True)] * 21, ok)
+    assert all_met == pytest.approx(1.0 + 0.01 * 0.97)
+    # one row fewer met loses 1/22, more than any accuracy can give back
+    one_missed = walk_score([row(False, (1.5, 1.0))] + [row(True, (1.0, 1.0))] * 20, ok)
+    assert one_missed < walk_score([row(True, (0.0, 0.0))] * 21, ok) < all_met
+    assert walk_score([row(True)] * 21, {"passed": False}) == pytest.approx(all_met - 1 / 22)
+    # a fallen episode counts 0 in the tie-break
+    fell = walk_score([row(False, (0.97, 0.97), (True, False))] + [row(True)] * 20, ok)
+    assert fell == pytest.approx(21 / 22 + 0.01 * (0.97 * 41) / 42)
+
+
+def test_examples_schedule_is_the_evaluated_one():
+    from lorm.cli import read_command_schedule
+    from lorm.evaluation.walk_conditions import WALK_SCHEDULE
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "walk-schedule.txt"
+    assert read_command_schedule(str(path)) == WALK_SCHEDULE

@@ -113,3 +113,24 @@ def test_bad_command_input_exits_2(extra, text, message, command_run, tiny_polic
     assert main(["eval", str(target), "--steps", "5", *extra]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("lorm: error:") and message in err[-1]
+
+
+def test_walk_conditions_rule_scores_every_row(command_run):
+    """``--best walk-conditions`` is walk_score over every condition and the schedule."""
+    from lorm.evaluation.walk_conditions import (
+        WALK_CONDITIONS,
+        evaluate_conditions,
+        evaluate_schedule,
+        walk_score,
+    )
+    from lorm.export import score_policy
+
+    policy = load_checkpoint_policy(list_checkpoints(command_run)[1024])
+    score = score_policy(policy, "walk-conditions", (100,), steps=20)
+    rows = evaluate_conditions(policy, (100,), 20)
+    schedule, _ = evaluate_schedule(policy, (100,), 20)
+    assert len(rows) == len(WALK_CONDITIONS) and score == walk_score(rows, schedule)
+    with pytest.raises(ValueError, match="for task command runs"):
+        from lorm.export import check_rule
+
+        check_rule("walk-conditions", LormConfig(task="fast"))

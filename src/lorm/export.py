@@ -31,7 +31,12 @@ evaluation config (no noise, pushes or randomization), 1440 steps each; a fall s
 - ``speed``: mean forward speed (task fast);
 - ``tracking``: mean tracking accuracy at the trained target speed (task track);
 - ``command-tracking``: mean tracking accuracy over the commands :data:`SELECTION_COMMANDS` on
-  plain ground (task command).
+  plain ground (task command);
+- ``walk-conditions``: every row of issue 10's table (:mod:`lorm.evaluation.walk_conditions`:
+  plain speeds, turns, side steps, slopes, uneven ground, pushes, a robot unlike the model, the
+  commanded schedule), each with its own ground, pushes or robot: the fraction of rows met, ties
+  ordered by the mean tracking accuracy (:func:`~lorm.evaluation.walk_conditions.walk_score`; task
+  command). About 22 times the episodes of ``command-tracking``.
 
 Report a selected policy on other seeds than those that selected it.
 """
@@ -58,7 +63,7 @@ from lorm.run_folder import (
     read_run_config,
 )
 
-SELECTION_RULES = ("latest", "speed", "tracking", "command-tracking")
+SELECTION_RULES = ("latest", "speed", "tracking", "command-tracking", "walk-conditions")
 DEFAULT_SELECTION_SEEDS = (100, 101, 102)
 SELECTION_COMMANDS = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0), (0.5, 0.0, 0.0), (0.2, 0.0, 0.3))
 
@@ -178,6 +183,15 @@ def score_policy(policy: Policy, rule: str, seeds: tuple[int, ...], steps: int =
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import evaluation_config, run_episode
 
+    if rule == "walk-conditions":
+        from lorm.evaluation.walk_conditions import (
+            evaluate_conditions,
+            evaluate_schedule,
+            walk_score,
+        )
+
+        schedule, _ = evaluate_schedule(policy, seeds, steps)
+        return walk_score(evaluate_conditions(policy, seeds, steps), schedule)
     cfg = evaluation_config(policy.env_config)
     if rule == "command-tracking":
         configs = [
@@ -204,7 +218,8 @@ def score_policy(policy: Policy, rule: str, seeds: tuple[int, ...], steps: int =
 
 
 def check_rule(rule: str, cfg: LormConfig) -> None:
-    valid = {"speed": "fast", "tracking": "track", "command-tracking": "command"}
+    valid = {"speed": "fast", "tracking": "track", "command-tracking": "command",
+             "walk-conditions": "command"}  # fmt: skip
     if rule not in SELECTION_RULES:
         raise ValueError(f"--best {rule!r}: valid rules are {', '.join(SELECTION_RULES)}")
     if rule in valid and cfg.task != valid[rule]:

@@ -2,7 +2,10 @@
 
 Each :class:`WalkCondition` is a command, a ground, optionally pushes or a robot unlike the model,
 and a pass rule over the per-seed metrics of :func:`lorm.evaluation.metrics.compute_metrics`. A
-fall in any episode fails every row. ``bench/evaluate_walk.py`` runs them all on held-out seeds.
+fall in any episode fails every row. The last row of the issue, a commanded schedule
+(:data:`WALK_SCHEDULE`: stand, 0.3 m/s, turn left, 0.5 m/s, stop), passes without a fall.
+``bench/evaluate_walk.py`` runs them all on held-out seeds; :func:`walk_score` turns them into the
+selection score of ``lorm export --best walk-conditions`` (on the selection seeds).
 """
 
 from __future__ import annotations
@@ -185,6 +188,7 @@ def evaluate_conditions(
             "mean_body_vy_mps": float(np.mean([m["mean_body_vy_mps"] for m in metrics])),
             "mean_yaw_rate_radps": float(np.mean([m["mean_yaw_rate_radps"] for m in metrics])),
             "tracking_accuracy": [m["tracking_accuracy"] for m in metrics],
+            "fell": [bool(m["fell"]) for m in metrics],
         }
         results.append(row)
         if log is not None:
@@ -207,3 +211,47 @@ def markdown_table(results: list[dict]) -> str:
             f"{'yes' if r['passed'] else '**no**'} |"
         )
     return "\n".join(lines)
+
+
+# (t [s], v_x [m/s], v_y [m/s], ω_z [rad/s]) rows, each held until the next: the issue's schedule,
+# also written out as examples/walk-schedule.txt (tests/test_command.py checks the two agree).
+WALK_SCHEDULE: tuple[tuple[float, float, float, float], ...] = (
+    (0.0, 0.0, 0.0, 0.0),
+    (6.0, 0.3, 0.0, 0.0),
+    (16.0, 0.3, 0.0, 0.3),
+    (24.0, 0.5, 0.0, 0.0),
+    (38.0, 0.0, 0.0, 0.0),
+)
+SCHEDULE_NAME = "schedule: stand, 0.3 m/s, turn left, 0.5 m/s, stop"
+
+
+def evaluate_schedule(
+    policy, seeds: tuple[int, ...], steps: int = 1440, schedule=WALK_SCHEDULE
+) -> tuple[dict, list]:
+    """Run the commanded ``schedule`` on ``seeds``: its result dict (passed: no fall in any
+    episode) and the episodes (rollout, info) for plotting."""
+    from lorm.evaluation.runner import evaluation_config, run_episodes
+
+    trained = policy.env_config
+    cfg = evaluation_config(
+        trained, command=dataclasses.replace(trained.command, fixed=None, schedule=schedule)
+    )
+    episodes = run_episodes(policy, cfg, steps, seeds, policy.name)
+    falls = sum(r.fall_step is not None for r, _ in episodes)
+    result = {"condition": SCHEDULE_NAME, "falls": falls, "seeds": list(seeds),
+              "passed": falls == 0}  # fmt: skip
+    return result, episodes
+
+
+def walk_score(results: list[dict], schedule: dict) -> float:
+    """The selection score of the issue's rows: the fraction met (every condition and the
+    schedule), plus 0.01 × the mean tracking accuracy over every condition's episodes (a fallen
+    episode counts 0, accuracies clipped to [0, 1]) to order policies that meet as many; that term
+    is below one row's worth (1/22), so a row met always outweighs it."""
+    met = sum(bool(r["passed"]) for r in results) + bool(schedule["passed"])
+    accuracies = [
+        0.0 if fell else min(1.0, max(0.0, acc))
+        for r in results
+        for acc, fell in zip(r["tracking_accuracy"], r["fell"], strict=True)
+    ]
+    return met / (len(results) + 1) + 0.01 * float(np.mean(accuracies))
