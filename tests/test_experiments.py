@@ -125,6 +125,19 @@ def test_an_identical_run_of_another_experiment_is_reused(tiny_experiment, tmp_p
     ).read_bytes()
 
 
+def test_an_experiment_carries_its_own_evaluation_seeds(tiny_experiment, tmp_path, monkeypatch):
+    monkeypatch.setitem(
+        EXPERIMENTS,
+        "tiny",
+        dataclasses.replace(tiny_experiment, eval_seeds=(4,), metrics=("falls",)),
+    )
+    kw = dict(seeds=[0], eval_steps=20, train_overrides=TINY_TRAIN, quiet=True)
+    results = run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
+    assert results["eval_seeds"] == [4] and results["rows"][0]["episodes@plain"] == 1
+    given = run_experiment("tiny", tmp_path, eval_seeds=[5, 6], log=lambda _: None, **kw)
+    assert given["eval_seeds"] == [5, 6] and given["rows"][0]["episodes@plain"] == 2
+
+
 def test_table_skips_runs_that_are_not_trained(tiny_experiment, tmp_path):
     lines = []
     results = run_experiment("tiny", tmp_path, train_only_missing=True, log=lines.append)

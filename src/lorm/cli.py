@@ -871,6 +871,14 @@ def cmd_export(args) -> None:
 
 
 # --- experiment --------------------------------------------------------------------------------
+def _seed_list(seeds) -> str:
+    """Seeds for a reader (three or more consecutive ones as a range: 10-19)."""
+    seeds = list(seeds)
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return " ".join(map(str, seeds))
+
+
 def cmd_experiment(args) -> None:
     from lorm.experiments import EXPERIMENTS, run_experiment
 
@@ -879,8 +887,9 @@ def cmd_experiment(args) -> None:
             raise CliError(f"lorm experiment list takes no NAME; got {args.name!r}")
         for name, exp in EXPERIMENTS.items():
             runs = len(exp.variants)
+            seeds = f" Evaluation seeds {_seed_list(exp.eval_seeds)}." if exp.eval_seeds else ""
             print(f"{name:26s} {exp.paper:28s} {runs} runs x {exp.total_steps / 1e6:g}M steps: "
-                  f"{exp.question}")  # fmt: skip
+                  f"{exp.question}{seeds}")  # fmt: skip
         return
     if args.action == "report":
         from lorm.experiments.report import write_report
@@ -895,7 +904,7 @@ def cmd_experiment(args) -> None:
     if args.name not in EXPERIMENTS:
         raise CliError(f"unknown experiment {args.name!r}; valid: {', '.join(EXPERIMENTS)}")
     _out_dir("--out", args.out)
-    for flag, seeds in (("--seeds", args.seeds), ("--eval-seeds", args.eval_seeds)):
+    for flag, seeds in (("--seeds", args.seeds), ("--eval-seeds", args.eval_seeds or ())):
         if len(set(seeds)) != len(seeds):
             raise CliError(f"{flag}: each seed once; got {' '.join(map(str, seeds))}")
     train_over = {}
@@ -1264,8 +1273,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--total-steps", type=_integer(1), help="env steps per run (default: the experiment's)"
     )
     p.add_argument(
-        "--eval-seeds", type=seed, nargs="+", default=list(EVAL_SEEDS),
-        help=f"evaluation seeds (default {' '.join(map(str, EVAL_SEEDS))})",
+        "--eval-seeds", type=seed, nargs="+",
+        help="evaluation seeds (default: the experiment's own, else "
+        f"{' '.join(map(str, EVAL_SEEDS))}; lorm experiment list shows them)",
     )  # fmt: skip
     p.add_argument(
         "--eval-steps", type=steps, default=EVAL_STEPS,

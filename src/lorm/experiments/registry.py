@@ -57,6 +57,9 @@ class Experiment:
     # Learning curves plotted: columns of progress.csv (lorm.run_folder.PROGRESS_FIELDS).
     curves: tuple[str, ...] = ("ep_rew_mean",)
     total_steps: int = 1_500_000  # env steps per training run
+    # Evaluation seeds when none are given (None: lorm.experiments.runner.EVAL_SEEDS); more where
+    # the variants differ by less than three episodes can separate.
+    eval_seeds: tuple[int, ...] | None = None
 
 
 NO_PUSHES = PushConfig()
@@ -241,6 +244,7 @@ EXPERIMENTS: dict[str, Experiment] = {
                 "max_heading_deviation_deg",
                 "falls",
             ),
+            eval_seeds=tuple(range(10, 20)),  # ten start phases: the drift changes with the phase
         ),
     )
 }

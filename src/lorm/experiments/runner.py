@@ -474,7 +474,7 @@ def run_experiment(
     out: Path | str,
     seeds: Sequence[int] = (0,),
     total_steps: int | None = None,
-    eval_seeds: Sequence[int] = EVAL_SEEDS,
+    eval_seeds: Sequence[int] | None = None,
     eval_steps: int = EVAL_STEPS,
     train_overrides: dict | None = None,
     train_only_missing: bool = False,
@@ -504,6 +504,8 @@ def run_experiment(
         raise ValueError(f"training seeds must differ; got {' '.join(map(str, seeds))}")
     started = time.perf_counter()
     exp = get_experiment(name)
+    if eval_seeds is None:
+        eval_seeds = exp.eval_seeds or EVAL_SEEDS
     root = Path(out) / exp.name
     steps = total_steps or exp.total_steps
     pairs = [(v, s) for v in exp.variants for s in seeds]
