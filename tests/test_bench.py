@@ -126,3 +126,13 @@ def test_straightness_splits_the_drift_into_heading_and_sideways_steps():
     assert crabbing["heading_part"] == 0.0
     assert crabbing["crab_part"] == pytest.approx(np.tan(psi), rel=1e-3)
     assert crabbing["from_cycle_2"] == pytest.approx(np.tan(psi), rel=1e-3)
+
+
+def test_precision_divergence_starts_together():
+    """Over a few steps the four forward passes walk the same distance; the bench's last line is
+    its JSON summary."""
+    import precision_divergence
+
+    summary = precision_divergence.main(["--steps", "8", "--seeds", "0"])
+    assert len(summary["forward_distance_m"]) == 4
+    assert summary["max_diff_float64_m"] < 1e-6 and summary["max_diff_float32_m"] < 1e-5
