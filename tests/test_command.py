@@ -15,7 +15,14 @@ from gymnasium.utils.env_checker import check_env
 import lorm.envs  # noqa: F401  (registers lorm/DarwinOP-v0)
 from lorm.envs import ENV_ID, LormConfig
 from lorm.envs.config import CommandConfig, RandomizationConfig, config_from_dict, config_to_dict
-from lorm.envs.core import COMMAND_MIRROR, OBS_DIM, STATE_DIM, LormBatch, observation_size
+from lorm.envs.core import (
+    COMMAND_MIRROR,
+    OBS_DIM,
+    STATE_DIM,
+    LormBatch,
+    observation_size,
+    observation_structure,
+)
 from lorm.evaluation.metrics import body_velocities, compute_metrics
 from lorm.evaluation.rollout import Rollout
 from lorm.evaluation.runner import run_episode, run_episodes
@@ -61,6 +68,7 @@ def _cmd(**kw) -> LormConfig:
         ({"fixed": (0.1, 0, 0), "schedule": ((0.0, 0.1, 0, 0),)}, "both"),
         ({"reference": "magic"}, "command.reference"),
         ({"vy_sigma": 0.0}, "vy_sigma"),
+        ({"observe_velocity": "yes"}, "command.observe_velocity must be true or false"),
     ],
 )
 def test_bad_command_config_names_the_field(changes, message):
@@ -155,6 +163,38 @@ def test_command_in_the_observation_is_mirrored_with_the_state():
         want = np.array(cmd) * (COMMAND_MIRROR if phase >= HALF_PHASES else 1.0)
         np.testing.assert_allclose(obs[i, OBS_DIM:], want, atol=1e-6)
         assert obs[i, OBS_DIM - 1] == phase % HALF_PHASES
+
+
+def test_observed_velocity_is_the_cycle_mean_mirrored_with_the_state():
+    cmd = (0.3, 0.05, -0.2)
+    cfg = _cmd(seed=0, command=CommandConfig(fixed=cmd, observe_velocity=True))
+    assert observation_size(cfg) == 77
+    assert observation_structure(cfg)["velocity"] == slice(74, 77)
+    env = gymnasium.make(ENV_ID, config=cfg)
+    assert env.observation_space.shape == (77,)
+    sim = LormBatch(cfg, num_envs=NUM_PHASES)
+    sim.seed(np.arange(NUM_PHASES), list(range(NUM_PHASES)))
+    obs = sim.reset()
+    np.testing.assert_array_equal(obs[:, 74:], 0.0)  # no cycle measured yet
+    seen = set()
+    for _ in range(25):
+        obs, *_ = sim.step(np.zeros((NUM_PHASES, 12)))
+        for i, phase in enumerate(sim.phase):
+            sign = COMMAND_MIRROR if phase >= HALF_PHASES else 1.0
+            want = np.array([sim.cycle_vx[i], sim.body_vel[i, 1], sim.body_vel[i, 2]]) * sign
+            np.testing.assert_allclose(obs[i, 74:], want, atol=1e-6)
+            np.testing.assert_allclose(obs[i, 71:74], np.array(cmd) * sign, atol=1e-6)
+            seen.add(phase >= HALF_PHASES)
+    assert seen == {True, False} and np.abs(obs[:, 74:]).max() > 1e-3
+    # with observation noise the velocity is noisy; the simulation is the same
+    noisy = dataclasses.replace(cfg, randomization=RandomizationConfig(obs_noise=1.0))
+    a, b = LormBatch(cfg, num_envs=1), LormBatch(noisy, num_envs=1)
+    a.reset(), b.reset()
+    for _ in range(3):
+        oa, *_ = a.step(np.zeros((1, 12)))
+        ob, *_ = b.step(np.zeros((1, 12)))
+    assert not np.array_equal(oa[0, 74:], ob[0, 74:])
+    np.testing.assert_array_equal(a.qpos, b.qpos)
 
 
 def test_commanded_heading_integrates_the_turn_rate_and_yaw_is_measured_from_it():

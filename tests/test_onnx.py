@@ -176,9 +176,11 @@ def test_export_cli_needs_an_onnx_output(capsys, exported):
     assert "already an ONNX export" in capsys.readouterr().err
 
 
-def test_command_task_controller_follows_the_commanded_reference(tmp_path):
-    """A 74-D policy (untrained, task command, a schedule that changes the command): the
-    controller finds the grid's reference of each command, mirrored at phases 9-17."""
+@pytest.mark.parametrize("observe_velocity", [False, True])
+def test_command_task_controller_follows_the_commanded_reference(tmp_path, observe_velocity):
+    """A 74-D policy (77-D with the observed velocity; untrained, task command, a schedule that
+    changes the command): the controller finds the grid's reference of each command, mirrored at
+    phases 9-17."""
     import gymnasium as gym
     import torch
     from gymnasium import spaces
@@ -188,15 +190,17 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path):
     from lorm.envs.config import CommandConfig, LormConfig, config_to_dict
     from lorm.export_onnx import collect_check_observations, export_onnx
 
+    size = 77 if observe_velocity else 74
+
     class DummyEnv(gym.Env):  # only the spaces matter
-        observation_space = spaces.Box(-np.inf, np.inf, (74,), np.float32)
+        observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
         action_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
 
         def reset(self, seed=None, options=None):
-            return np.zeros(74, np.float32), {}
+            return np.zeros(size, np.float32), {}
 
         def step(self, action):
-            return np.zeros(74, np.float32), 0.0, True, False, {}
+            return np.zeros(size, np.float32), 0.0, True, False, {}
 
     model = PPO(
         "MlpPolicy", make_vec_env(DummyEnv, n_envs=1), device="cpu", seed=0,
@@ -206,12 +210,13 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path):
         model.policy.action_net.weight.mul_(30.0)
     model.save(tmp_path / "cmd.zip")
     schedule = ((0.0, 0.05, 0.0, 0.0), (0.3, 0.08, 0.01, 0.3), (0.6, 0.0, -0.02, -0.4))
-    cfg = LormConfig(task="command", command=CommandConfig(schedule=schedule), seed=0)
+    cfg = LormConfig(task="command", command=CommandConfig(schedule=schedule, observe_velocity=observe_velocity),
+                     seed=0)  # fmt: skip
     rng = np.random.default_rng(0)
     meta = {
-        "format_version": 1, "obs_dim": 74, "act_dim": 12, "env_config": config_to_dict(cfg),
-        "obs_norm": {"mean": rng.normal(0, 0.1, 74).tolist(),
-                     "var": rng.uniform(0.5, 2, 74).tolist(), "clip": 10.0},
+        "format_version": 1, "obs_dim": size, "act_dim": 12, "env_config": config_to_dict(cfg),
+        "obs_norm": {"mean": rng.normal(0, 0.1, size).tolist(),
+                     "var": rng.uniform(0.5, 2, size).tolist(), "clip": 10.0},
         "train": {},
     }  # fmt: skip
     (tmp_path / "cmd.json").write_text(json.dumps(meta))
@@ -220,6 +225,9 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path):
     out = export_onnx(policy, tmp_path / "cmd.onnx", check_obs=obs)
     assert out["reference"]["kind"] == "commanded-grid"
     assert out["observation"]["structure"]["command"] == [71, 74]
+    assert out["observation"]["structure"].get("velocity") == (
+        [74, 77] if observe_velocity else None
+    )
     assert out["export_check"]["max_abs_diff_onnxruntime"] <= 1e-5
 
     ctrl = Controller(tmp_path / "cmd.onnx", backend="numpy")

@@ -3,8 +3,10 @@ targets of the next 32 ms control step out. Needs numpy, and onnxruntime or noth
 numpy backend runs the same network from the ``.npz`` written at export, for a robot CPU without
 an onnxruntime wheel. No torch, no MuJoCo.
 
-Per step (:meth:`Controller.step`): the network maps the (71,) observation (74 for task "command";
-float32, laid out as ``LormBatch.observe`` builds it, see ``observation.structure`` in the JSON) to
+Per step (:meth:`Controller.step`): the network maps the (71,) observation (74 for task "command",
+77 when it also observes its cycle-mean velocity, ``velocity`` in the structure: the robot's
+estimate of its mean velocity over the last gait cycle; float32, laid out as ``LormBatch.observe``
+builds it, see ``observation.structure`` in the JSON) to
 the deterministic action (12,) in [-1, 1]; Eq. 18 (:mod:`lorm.residual`) adds it, times the action
 scale [rad] and mirrored at phases 9-17 under state-action symmetry, to the reference action of the
 controller's phase and clips to the control range; the phase then advances (0..17, one per step).

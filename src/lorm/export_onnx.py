@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from lorm.envs.config import config_to_dict
-from lorm.envs.core import ACT_DIM, OBS_DIM, OBSERVATION_STRUCTURE, LormBatch, observation_size
+from lorm.envs.core import ACT_DIM, LormBatch, observation_size, observation_structure
 from lorm.policies import OBS_NORM_EPS, Policy
 from lorm.robot.constants import (
     CONTROL_DT,
@@ -255,9 +255,7 @@ def robot_metadata(policy: Policy, sim: LormBatch) -> dict:
     """Everything but the network that a robot runtime needs (see the module docstring)."""
     cfg = policy.env_config
     obs_dim = observation_size(cfg)
-    structure = {k: [s.start, s.stop] for k, s in OBSERVATION_STRUCTURE.items()}
-    if cfg.task == "command":
-        structure["command"] = [OBS_DIM, obs_dim]
+    structure = {k: [s.start, s.stop] for k, s in observation_structure(cfg).items()}
     perm, sign = STATE_MIRRORS[cfg.mirror]
     norm = policy.meta["obs_norm"]
     return {

@@ -157,6 +157,11 @@ class CommandConfig:
     (it learned too slowly, docs/RESULTS.md). ``vx_window="cycle"`` replaces dx by the forward
     speed averaged over the last gait cycle times dt (like v̄_y): the step's own dx swings with the
     gait's phase, the cycle mean is the speed the command asks for.
+
+    ``observe_velocity`` appends the robot's own cycle-mean velocity (v̄_x, v̄_y in the heading
+    frame [m/s], ω̄_z [rad/s]: what the reward measures) to the observation after the command,
+    with the observation noise of the linear and angular velocity when ``obs_noise`` is on: the
+    feedback to walk at the commanded speed on ground that changes it (a slope).
     """
 
     vx_range: tuple[float, float] = (0.0, 0.6)  # [m/s]
@@ -181,8 +186,10 @@ class CommandConfig:
     vx_weight: float = 0.5
     vy_weight: float = 0.25
     wz_weight: float = 0.25
+    observe_velocity: bool = False  # the cycle-mean velocity in the observation (77-D)
 
     def __post_init__(self) -> None:
+        flag("command.observe_velocity", self.observe_velocity)
         for name, (lo, hi) in zip(
             ("vx_range", "vy_range", "wz_range"), COMMAND_LIMITS, strict=True
         ):

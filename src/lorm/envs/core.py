@@ -31,14 +31,16 @@ from lorm.termination import termination_causes
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
 COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
+VELOCITY_DIM = 3  # command.observe_velocity: the cycle-mean (v̄_x, v̄_y, ω̄_z) after the command
 ACT_DIM = NUM_CONTROLLED
 COMMAND_MIRROR = COMMAND_MIRROR_SIGN  # y -> -y reflection of (v_x, v_y, ω_z)
 _YAW = STATE_LAYOUT["euler"].start + 2
 
 
 def observation_size(config: LormConfig) -> int:
-    """Observation length of a config: 71, plus the command for task "command"."""
-    return OBS_DIM + (COMMAND_DIM if config.task == "command" else 0)
+    """Observation length of a config: 71, plus the command for task "command" (and the
+    cycle-mean velocity with ``command.observe_velocity``)."""
+    return max(s.stop for s in observation_structure(config).values())
 
 
 def reference_observation_table(states: np.ndarray, symmetric: bool, mirror: str) -> np.ndarray:
@@ -59,6 +61,18 @@ OBSERVATION_STRUCTURE: dict[str, slice] = {
     "reference_state": slice(STATE_DIM, 2 * STATE_DIM),
     "phase": slice(2 * STATE_DIM, OBS_DIM),
 }
+
+
+def observation_structure(config: LormConfig) -> dict[str, slice]:
+    """Name -> slice of a config's observation: OBSERVATION_STRUCTURE, then for task "command"
+    the command and, with ``command.observe_velocity``, the cycle-mean velocity."""
+    out = dict(OBSERVATION_STRUCTURE)
+    if config.task == "command":
+        out["command"] = slice(OBS_DIM, OBS_DIM + COMMAND_DIM)
+        if config.command.observe_velocity:
+            out["velocity"] = slice(OBS_DIM + COMMAND_DIM, OBS_DIM + COMMAND_DIM + VELOCITY_DIM)
+    return out
+
 
 # TERMINATION_CAUSES: lorm.termination (the one rule, also the reference recorder's)
 MAX_JOINT_SPEED = 1e3  # [rad/s] beyond this the simulation is treated as diverged
@@ -148,6 +162,8 @@ class LormBatch:
         self.obs_noise = np.zeros(STATE_DIM)
         for part, std in OBS_NOISE_STD.items():
             self.obs_noise[STATE_LAYOUT[part]] = std * rz.obs_noise
+        lin, ang = OBS_NOISE_STD["lin_vel"], OBS_NOISE_STD["ang_vel"]
+        self.velocity_noise = np.array([lin, lin, ang]) * rz.obs_noise  # of observe_velocity
         if self.commanded:
             self._init_command_state()
 
@@ -409,8 +425,9 @@ class LormBatch:
         )
 
     def observe(self, ids: np.ndarray | slice) -> np.ndarray:
-        """71-D observations (74-D with the command of task "command"); with state-action
-        symmetry, phases 9-17 are mirrored (Fig. 6), the command with them."""
+        """71-D observations (74-D with the command of task "command", 77-D with its cycle-mean
+        velocity too); with state-action symmetry, phases 9-17 are mirrored (Fig. 6), the command
+        and velocity with them."""
         env_state = self.state[ids]
         phase = self.phase[ids]
         if self.config.randomization.obs_noise > 0:
@@ -429,10 +446,20 @@ class LormBatch:
             return out
         rows = np.arange(self.num_envs)[ids]
         out[:, STATE_DIM:OBS_DIM] = self.ref_obs[rows, phase]
-        command = self.command[ids]
-        if self.symmetric_policy:
-            command = np.where(second[:, None], command * COMMAND_MIRROR, command)
-        out[:, OBS_DIM:] = command
+        blocks = [self.command[ids]]
+        if self.config.command.observe_velocity:
+            velocity = np.stack(
+                [self.cycle_vx[ids], self.body_vel[ids, 1], self.body_vel[ids, 2]], 1
+            )
+            if self.config.randomization.obs_noise > 0:
+                noise = np.stack([self.rngs[i].standard_normal(VELOCITY_DIM) for i in rows])
+                velocity = velocity + noise * (self.velocity_noise * self.strength)
+            blocks.append(velocity)
+        for k, block in enumerate(blocks):
+            if self.symmetric_policy:
+                block = np.where(second[:, None], block * COMMAND_MIRROR, block)
+            start = OBS_DIM + k * COMMAND_DIM
+            out[:, start : start + COMMAND_DIM] = block
         return out
 
     # --- step -------------------------------------------------------------------------------

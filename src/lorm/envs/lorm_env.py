@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, replace_config
-from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, LormBatch
+from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, LormBatch, observation_structure
 from lorm.reference.motion import ReferenceMotion
 from lorm.termination import TERMINATION_CAUSES
 
@@ -103,7 +103,7 @@ class LormEnv(gym.Env):
 
     | item | task "command" |
     |------|----------------|
-    | observation | ``Box(-inf, inf, (74,))``: the 71-D observation, then the command (71-73); with state-action symmetry the command is mirrored with the state at phases 9-17: (v_x, -v_y, -ω_z) |
+    | observation | ``Box(-inf, inf, (74,))``: the 71-D observation, then the command (71-73); with ``command.observe_velocity``, ``(77,)``: then the robot's cycle-mean velocity (74-76: v̄_x, v̄_y [m/s] heading frame, ω̄_z [rad/s], with the lin/ang velocity noise of ``obs_noise``); with state-action symmetry the command and velocity are mirrored with the state at phases 9-17: (v_x, -v_y, -ω_z) |
     | reference | ``command.reference="grid"``: the walking engine's cycle recorded over a grid of its step commands (``lorm.reference.commanded``), interpolated at the command; ``"fixed"``: the paper's one cycle for every command. Its yaw is 0 at every phase |
     | yaw | state yaw (obs 5) is measured from the commanded heading ψ_c = ∫ω_z dt, not from +x |
     | r_velocity | w_x exp(-vx_scale (Δx_h - v_x·0.032)²) + w_y exp(-((v̄_y - v_y)/σ_y)²) + w_z exp(-((ω̄_z - ω_z)/σ_z)²): Eq. 21's form per axis, Δx_h the forward step in the heading frame, v̄_y and ω̄_z averaged over the last cycle (18 steps) |
@@ -151,6 +151,7 @@ class LormEnv(gym.Env):
         if overrides:
             config = replace_config(config, **overrides)
         self.config = config
+        self.observation_structure = observation_structure(config)  # with the command's slices
         self.sim = LormBatch(config, num_envs=1, nthread=1, reference=reference)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
