@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 declare -A RULE=(
   [fast-plain]=speed [track-0.156]=tracking [track-0.313]=tracking
-  [track-push]=tracking [track-slopes]=tracking [walk]=command-tracking
+  [track-push]=tracking [track-slopes]=tracking [walk]=walk-conditions
 )
 names=("$@")
 [ ${#names[@]} -eq 0 ] && names=(fast-plain track-0.156 track-0.313 track-push track-slopes walk)

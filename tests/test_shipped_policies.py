@@ -69,3 +69,17 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
     assert as_json(config_to_dict(env_cfg)) == recorded_env
     recorded = {k: v for k, v in meta["train"].items() if k != "steps"}
     assert as_json(dataclasses.asdict(train_cfg)) == recorded
+
+
+def test_rebuild_script_selects_each_policy_by_its_recorded_rule():
+    """examples/rebuild-policies.sh exports each policy with the selection rule its metadata
+    records (so the script rebuilds what was shipped)."""
+    import re
+    from pathlib import Path
+
+    script = (Path(__file__).resolve().parents[1] / "examples" / "rebuild-policies.sh").read_text()
+    rules = dict(re.findall(r"\[([\w.-]+)\]=([\w-]+)", script))
+    assert set(rules) == set(SHIPPED)
+    for name, path in SHIPPED.items():
+        recorded = json.loads(path.with_suffix(".json").read_text())["selection"]["rule"]
+        assert rules[name] == recorded, f"{name}: script {rules[name]}, shipped {recorded}"
