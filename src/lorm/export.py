@@ -36,7 +36,8 @@ evaluation config (no noise, pushes or randomization), 1440 steps each; a fall s
   plain speeds, turns, side steps, slopes, uneven ground, pushes, a robot unlike the model, the
   commanded schedule), each with its own ground, pushes or robot: the fraction of rows met, ties
   ordered by the mean tracking accuracy (:func:`~lorm.evaluation.walk_conditions.walk_score`; task
-  command). About 22 times the episodes of ``command-tracking``.
+  command). 22 episodes per seed against ``command-tracking``'s 4 (about a minute per checkpoint
+  on 2 cores).
 
 Report a selected policy on other seeds than those that selected it.
 """
