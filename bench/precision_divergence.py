@@ -36,22 +36,17 @@ def forward_passes(policy) -> dict:
     wide_t = [(torch.tensor(w), torch.tensor(b), a) for w, b, a in wide]
     arrays, activations = weight_arrays(policy)
 
-    def normalised(obs):
-        x = np.asarray(obs, dtype=np.float64)
-        return x if policy.mean is None else np.clip((x - policy.mean) / policy.std, -policy.clip,
-                                                     policy.clip)  # fmt: skip
-
     def act(x, a, tanh):
         return tanh(x) if a == "tanh" else (x * (x > 0) if a == "relu" else x)
 
     def numpy64(obs):
-        x = normalised(obs)
+        x = policy.normalise(obs)
         for w, b, a in wide:
             x = act(x @ w.T + b, a, np.tanh)
         return np.minimum(np.maximum(x, low), high)
 
     def torch64(obs):
-        x = torch.as_tensor(normalised(obs))
+        x = torch.as_tensor(policy.normalise(obs))
         with torch.no_grad():
             for w, b, a in wide_t:
                 x = act(torch.nn.functional.linear(x, w, b), a, torch.tanh)

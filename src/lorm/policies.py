@@ -68,11 +68,16 @@ class Policy:
         self.env_config: LormConfig = config_from_dict(meta["env_config"])
         self.name = path.stem
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def normalise(self, obs: np.ndarray) -> np.ndarray:
+        """Raw observations -> the network's input, in float64 (identity without a
+        normalisation)."""
         x = np.asarray(obs, dtype=np.float64)
         if self.mean is not None:
             x = np.clip((x - self.mean) / self.std, -self.clip, self.clip)
-        action, _ = self.model.predict(x.astype(np.float32), deterministic=True)
+        return x
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(self.normalise(obs).astype(np.float32), deterministic=True)
         return action
 
 

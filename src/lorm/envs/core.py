@@ -126,6 +126,7 @@ class LormBatch:
         self.index = RobotIndex(self.model)
         self.reference = reference if reference is not None else load_env_reference(config)
         self.commanded = config.task == "command"
+        self.obs_structure = observation_structure(config)
         self.obs_dim = observation_size(config)
         # Persistent: one MjData per simulation, so the positions and velocities computed at the
         # end of a step (stage=_END_STAGE, needed for the state) are where the next step starts
@@ -446,7 +447,7 @@ class LormBatch:
             return out
         rows = np.arange(self.num_envs)[ids]
         out[:, STATE_DIM:OBS_DIM] = self.ref_obs[rows, phase]
-        blocks = [self.command[ids]]
+        blocks = {"command": self.command[ids]}
         if self.config.command.observe_velocity:
             velocity = np.stack(
                 [self.cycle_vx[ids], self.body_vel[ids, 1], self.body_vel[ids, 2]], 1
@@ -454,12 +455,11 @@ class LormBatch:
             if self.config.randomization.obs_noise > 0:
                 noise = np.stack([self.rngs[i].standard_normal(VELOCITY_DIM) for i in rows])
                 velocity = velocity + noise * (self.velocity_noise * self.strength)
-            blocks.append(velocity)
-        for k, block in enumerate(blocks):
+            blocks["velocity"] = velocity
+        for name, block in blocks.items():  # both reflect as (v_x, -v_y, -ω_z)
             if self.symmetric_policy:
                 block = np.where(second[:, None], block * COMMAND_MIRROR, block)
-            start = OBS_DIM + k * COMMAND_DIM
-            out[:, start : start + COMMAND_DIM] = block
+            out[:, self.obs_structure[name]] = block
         return out
 
     # --- step -------------------------------------------------------------------------------

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, replace_config
-from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, LormBatch, observation_structure
+from lorm.envs.core import ACT_DIM, OBSERVATION_STRUCTURE, LormBatch
 from lorm.reference.motion import ReferenceMotion
 from lorm.termination import TERMINATION_CAUSES
 
@@ -151,8 +151,8 @@ class LormEnv(gym.Env):
         if overrides:
             config = replace_config(config, **overrides)
         self.config = config
-        self.observation_structure = observation_structure(config)  # with the command's slices
         self.sim = LormBatch(config, num_envs=1, nthread=1, reference=reference)
+        self.observation_structure = self.sim.obs_structure  # with the command's slices
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
         if render_mode not in (None, "rgb_array"):
