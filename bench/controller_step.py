@@ -22,7 +22,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import json  # noqa: E402
-import platform  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -31,18 +30,9 @@ import numpy as np  # noqa: E402
 
 from lorm.controller import Controller  # noqa: E402
 from lorm.robot.constants import CONTROL_DT  # noqa: E402
+from lorm.utils import cpu_model  # noqa: E402
 
 BACKENDS = ("onnxruntime", "numpy")
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def record_episode(onnx_path: Path, steps: int) -> np.ndarray:
@@ -123,7 +113,7 @@ def _run(args, core: int | None) -> dict:
         episode = record_episode(onnx_path, args.episode)
         summary = {
             "policy": onnx_path.name,
-            "cpu": cpu_name(),
+            "cpu": cpu_model(),
             "core": core,
             "steps": args.steps,
             "budget_ms": CONTROL_DT * 1000,

@@ -37,7 +37,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
 import warnings
 from collections.abc import Callable
@@ -50,6 +49,7 @@ from lorm.envs import LormEnv
 from lorm.envs.config import LormConfig
 from lorm.gait import WalkingEngine
 from lorm.robot.model import build_model, pose_on_ground
+from lorm.utils import cpu_model
 from lorm.vec import LormVecEnv
 
 SUBSTEPS = 8
@@ -185,17 +185,6 @@ def timed(step: Callable[[], None], per_call: int, seconds: float) -> float:
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
             return calls * per_call / elapsed
-
-
-def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -44,9 +44,23 @@ def atomic_write_text(path: Path | str, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
 
 
+def cpu_model() -> str:
+    """The processor's model name (``/proc/cpuinfo``), else what :mod:`platform` knows. Training is
+    deterministic per seed on one kind of processor, not across kinds: results record it."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
 def environment_versions() -> dict[str, str]:
-    """Versions of Python, lorm and its main dependencies, for run folders and results."""
-    out = {"python": platform.python_version(), "platform": platform.platform()}
+    """Versions of Python, lorm and its main dependencies, and the processor, for run folders and
+    results."""
+    out = {"python": platform.python_version(), "platform": platform.platform(), "cpu": cpu_model()}
     for pkg in ("lorm", "mujoco", "gymnasium", "stable-baselines3", "torch", "numpy"):
         try:
             out[pkg] = metadata.version(pkg)

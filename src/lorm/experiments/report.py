@@ -147,16 +147,17 @@ def build_report(results: dict[str, tuple[Path, dict]], height_m: float) -> str:
         "comes from a results file (`lorm experiment run NAME --seeds ...`). To update it: "
         "`lorm experiment run NAME --seeds 0 1 2` (or `--backend ray` on a cluster, see README) "
         "for each experiment, then `lorm experiment report`. Discussion of the single-seed runs: "
-        "docs/RESULTS.md.",
+        "docs/RESULTS.md. Training is deterministic per seed on one kind of processor, not across "
+        "kinds: a rerun elsewhere agrees within the seed spread, not digit for digit.",
         "",
-        "| experiment | results file | training seeds | env steps per run | written |",
-        "|---|---|---|---:|---|",
+        "| experiment | results file | training seeds | env steps per run | written | processor |",
+        "|---|---|---|---:|---|---|",
     ]
     for name, (path, res) in sorted(results.items()):
         seeds = " ".join(map(str, res.get("seeds", []))) or "-"
         lines.append(
             f"| {name} | `{path}` | {seeds} | {res.get('total_steps', 0):,} | "
-            f"{res.get('written', '-')} |"
+            f"{res.get('written', '-')} | {res.get('versions', {}).get('cpu', 'not recorded')} |"
         )
     lines += [
         "",
