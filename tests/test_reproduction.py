@@ -124,7 +124,9 @@ def test_report_from_the_shipped_results_files(tmp_path, capsys, monkeypatch):
     assert "| **not reproduced** | straightness-heading-band: `relative_deviation@plain` |" in page
     table4 = json.loads((DOCS / "table4-symmetry.json").read_text())
     speed = next(r for r in table4["rows"] if r["variant"].startswith("no symm"))
-    assert f"{speed['mean_speed_mps@plain']:.3f} m/s (n=1)" in page  # ours, from the file
+    n, value = len(table4["seeds"]), f"{speed['mean_speed_mps@plain']:.3f}"
+    spread = f" ± {speed['std']['mean_speed_mps@plain']:.3f}" if n > 1 else ""
+    assert f"{value}{spread} m/s (n={n})" in page  # ours, from the file
     bad = tmp_path / "bad.json"
     bad.write_text("{}")
     assert main(["experiment", "report", "--results", str(bad), "--page", str(out)]) == 2
