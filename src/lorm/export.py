@@ -311,6 +311,7 @@ def regression_record(policy: Policy) -> dict:
     """Run the regression episode and return what the policy's metadata records of it."""
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import run_episode
+    from lorm.utils import cpu_model
 
     cfg = regression_config(policy.env_config)
     rollout, _ = run_episode(policy, cfg, REGRESSION_STEPS, REGRESSION_SEED, policy.name)
@@ -321,6 +322,8 @@ def regression_record(policy: Policy) -> dict:
         "terrain": cfg.terrain.name,
         "command": list(cfg.command.fixed) if cfg.task == "command" else None,
         "metrics": {k: m[k] for k in REGRESSION_KEYS},
+        # the episode is bit-reproducible on this kind of processor only (lorm.utils.cpu_model)
+        "cpu": cpu_model(),
     }
 
 
