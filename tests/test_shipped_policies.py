@@ -64,6 +64,7 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
 
     from lorm.cli import build_parser, train_configs
     from lorm.envs.config import config_from_dict, config_to_dict
+    from lorm.training.presets import TrainConfig
 
     config = Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml"
     assert config.is_file(), f"{name} has no examples/{name}.toml to train it"
@@ -76,6 +77,7 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
     recorded_env = as_json(config_to_dict(config_from_dict(meta["env_config"])))
     assert as_json(config_to_dict(env_cfg)) == recorded_env
     recorded = {k: v for k, v in meta["train"].items() if k != "steps"}
+    recorded = as_json(dataclasses.asdict(TrainConfig(**recorded)))
     assert as_json(dataclasses.asdict(train_cfg)) == recorded
 
 

@@ -285,10 +285,12 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     assert steps % 1024 == 0 and all((ckpt / name).exists() for name in RESUME_FILES)  # exact
 
 
-def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path):
+@pytest.mark.parametrize("lr_end", [None, 1e-5])
+def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path, lr_end):
     """Issue 13: a run killed (os._exit in its eval hook: right after the checkpoint at 2,048 of
     4,096 samples, in another process) and resumed ends with the uninterrupted run's policy,
-    optimizer and normalisation, bit for bit, and with its learning curve."""
+    optimizer and normalisation, bit for bit, and with its learning curve; with a constant step
+    size and with one falling linearly (``learning_rate_end``), which the resumed run follows."""
     import os
     import subprocess
     import sys
@@ -300,7 +302,7 @@ def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path):
 
     env = LormConfig(action_noise_std=0.01, max_episode_steps=100)
     opts = dict(num_envs=8, n_steps=64, batch_size=512, total_steps=4096, checkpoint_every=1024,
-                seed=4)  # fmt: skip
+                seed=4, learning_rate_end=lr_end)  # fmt: skip
     cfg = get_preset("fast", **opts)
     train(env, cfg, tmp_path / "whole", quiet=True)
     run = tmp_path / "killed"
@@ -332,6 +334,10 @@ def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path):
 
     (whole, whole_norm), (resumed, resumed_norm) = final(tmp_path / "whole"), final(run)
     assert resumed.num_timesteps == whole.num_timesteps == 4096
+    # the last update ran at the line's end (progress 4096 of 4096 samples), or at the constant
+    last_lr = cfg.learning_rate if lr_end is None else lr_end
+    for model in (whole, resumed):
+        assert model.policy.optimizer.param_groups[0]["lr"] == pytest.approx(last_lr, rel=1e-9)
     for (name, a), b in zip(
         whole.policy.state_dict().items(), resumed.policy.state_dict().values(), strict=True
     ):

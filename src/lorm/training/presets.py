@@ -23,6 +23,9 @@ class TrainConfig:
     batch_size: int = 1024  # minibatch size
     n_epochs: int = 5
     learning_rate: float = 3e-4
+    # None: constant. A number: the step size falls linearly from learning_rate at the first update
+    # to this value at total_steps (counted in samples, so a resumed run follows the same line).
+    learning_rate_end: float | None = None
     clip_range: float = 0.2
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -85,6 +88,8 @@ class TrainConfig:
             raise ValueError(
                 f"training option learning_rate must be in (0, 1); got {self.learning_rate!r}"
             )
+        if self.learning_rate_end is not None:
+            in_range("learning_rate_end", 0.0, 1.0)
         in_range("gamma", 0.0, 1.0, lo_open=True)
         in_range("gae_lambda", 0.0, 1.0)
         in_range("clip_range", 0.0, 1.0, lo_open=True)
@@ -102,6 +107,24 @@ class TrainConfig:
             )
         if not isinstance(self.activation, str) or self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be tanh, relu or elu; got {self.activation!r}")
+
+
+@dataclass(frozen=True)
+class LinearSchedule:
+    """SB3 schedule: ``start`` at progress_remaining 1, ``end`` at 0 (a class, so it pickles)."""
+
+    start: float
+    end: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.end + (self.start - self.end) * progress_remaining
+
+
+def learning_rate_schedule(cfg: TrainConfig) -> float | LinearSchedule:
+    """What PPO gets as ``learning_rate``: the constant, or the line to ``learning_rate_end``."""
+    if cfg.learning_rate_end is None:
+        return cfg.learning_rate
+    return LinearSchedule(cfg.learning_rate, cfg.learning_rate_end)
 
 
 PRESETS: dict[str, TrainConfig] = {

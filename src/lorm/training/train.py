@@ -45,7 +45,7 @@ from lorm.run_folder import (
     write_latest,
     write_run_config,
 )
-from lorm.training.presets import TrainConfig
+from lorm.training.presets import TrainConfig, learning_rate_schedule
 from lorm.utils import environment_versions
 
 
@@ -540,7 +540,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
         model = PPO(
             "MlpPolicy", venv,
             n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-            learning_rate=cfg.learning_rate, clip_range=cfg.clip_range, gamma=cfg.gamma,
+            learning_rate=learning_rate_schedule(cfg), clip_range=cfg.clip_range, gamma=cfg.gamma,
             gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, max_grad_norm=cfg.max_grad_norm,
             policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": _activation(cfg.activation),
                            "log_std_init": cfg.log_std_init},
