@@ -18,3 +18,20 @@ def tiny_policy(tmp_path_factory):
         "fast", total_steps=1024, num_envs=8, n_steps=128, batch_size=512, checkpoint_every=1024
     )
     return train(LormConfig(max_episode_steps=100), cfg, run, quiet=True)
+
+
+@pytest.fixture(scope="session")
+def assert_same_recording():
+    """Compare a recording made now (reference cycle, command grid) with the shipped one, array by
+    array. The one tolerance for that: bit for bit on the processor that recorded the file, but
+    another kind of processor (AMD EPYC against Intel Xeon, measured) differs by up to 5e-11 in
+    MuJoCo's floating-point paths, so 1e-9 absolute (and 1e-7 relative) is allowed."""
+    import numpy as np
+
+    def check(new, shipped, names):
+        for name in names:
+            np.testing.assert_allclose(
+                getattr(new, name), getattr(shipped, name), rtol=1e-7, atol=1e-9, err_msg=name
+            )
+
+    return check

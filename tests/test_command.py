@@ -451,15 +451,12 @@ def test_rollout_command_round_trips(tmp_path):
     assert back.target_speed_mps == 0.2
 
 
-def test_shipped_grid_is_what_build_grid_records(tmp_path, capsys):
+def test_shipped_grid_is_what_build_grid_records(tmp_path, capsys, assert_same_recording):
     from lorm.cli import main
 
     assert main(["reference", "build-grid", "--out", str(tmp_path / "g.npz")]) == 0
     new, shipped = load_reference_grid(tmp_path / "g.npz"), load_reference_grid()
-    for name in ("states", "actions", "qpos", "qvel"):  # to 5e-11 across processors (measured)
-        np.testing.assert_allclose(
-            getattr(new, name), getattr(shipped, name), rtol=1e-7, atol=1e-9, err_msg=name
-        )
+    assert_same_recording(new, shipped, ("states", "actions", "qpos", "qvel"))
     assert new.metadata["robot_checksum"] == shipped.metadata["robot_checksum"]
 
 

@@ -130,16 +130,11 @@ def test_bad_shapes_and_nan_are_refused(ref):
         ReferenceMotion(ref.states, ref.actions, ref.qpos, bad, ref.metadata)
 
 
-def test_record_reference_reproduces_shipped_file(ref):
+def test_record_reference_reproduces_shipped_file(ref, assert_same_recording):
     from lorm.reference.record import record_reference
 
     rec = record_reference()
-    # Bit for bit on the processor that recorded the file; another kind of processor (AMD EPYC
-    # against Intel Xeon, measured) differs by up to 5e-11 in its floating-point paths.
-    for name in ARRAYS:
-        np.testing.assert_allclose(
-            getattr(rec, name), getattr(ref, name), rtol=1e-7, atol=1e-9, err_msg=name
-        )
+    assert_same_recording(rec, ref, ARRAYS)
     assert dict(rec.metadata, format_version=FORMAT_VERSION) == ref.metadata
 
 
