@@ -146,7 +146,8 @@ def build_report(results: dict[str, tuple[Path, dict]], height_m: float) -> str:
         "experiment and a metric are in `src/lorm/experiments/claims.py`; every number of ours "
         "comes from a results file (`lorm experiment run NAME --seeds ...`). To update it: "
         "`lorm experiment run NAME --seeds 0 1 2` (or `--backend ray` on a cluster, see README) "
-        "for each experiment, then `lorm experiment report`. Discussion of the single-seed runs: "
+        "for each experiment, then `lorm experiment report`. Discussion of every experiment, its "
+        "findings and its compute: "
         "docs/RESULTS.md. Training is deterministic per seed on one kind of processor, not across "
         "kinds: a rerun elsewhere agrees within the seed spread, not digit for digit.",
         "",
