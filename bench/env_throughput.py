@@ -80,6 +80,7 @@ class RecordingBatch:
         s = self.sim
         self.groups[-1].append(("step", s.ctrl.copy(), s.xfrc.copy(), nstep))
         self.inner.step(ids, nstep=nstep, stage=stage)
+        self.after_step = s.qpos.copy()  # before the resets of simulations that ended here
         self.groups.append([])
 
     def __getattr__(self, name):
@@ -87,7 +88,8 @@ class RecordingBatch:
 
 
 def record_env(num_envs: int, steps: int) -> tuple[list[list[tuple]], np.ndarray, LormConfig]:
-    """Run case (b) for ``steps`` steps; return its recorded calls and its final qpos."""
+    """Run case (b) for ``steps`` steps; return its recorded calls and the qpos its last step
+    ended with."""
     config = LormConfig()
     env = LormVecEnv(config, num_envs=num_envs, nthread=1)
     recorder = RecordingBatch(env.sim)
@@ -97,7 +99,8 @@ def record_env(num_envs: int, steps: int) -> tuple[list[list[tuple]], np.ndarray
     zeros = np.zeros((num_envs, env.action_space.shape[0]), dtype=np.float32)
     for _ in range(steps):
         env.step(zeros)
-    return recorder.groups[:-1], env.sim.qpos.copy(), config
+    # The replay ends with the last step; the resets that followed it belong to the next one.
+    return recorder.groups[:-1], recorder.after_step, config
 
 
 class Replay:

@@ -27,6 +27,21 @@ def test_replay_reproduces_the_batched_env_bit_for_bit():
         np.testing.assert_array_equal(replay.run_once(), final_qpos)
 
 
+def test_replay_ends_where_the_last_recorded_step_ends():
+    """A simulation that falls on the last recorded step is reset after it, by the env, before the
+    next step; the replay ends with the step, so it is compared with the state before that reset
+    (found on a processor where a fall landed on the last step: the bench reported no replay)."""
+    case = env_throughput.BatchedEnv(32, 1, cycle=10**6)
+    for steps in range(1, 200):
+        case.step()
+        if np.any(case.env.sim.steps == 0):  # some simulation ended on this step and restarted
+            break
+    groups, final_qpos, config = env_throughput.record_env(num_envs=32, steps=steps)
+    assert not np.array_equal(case.env.sim.qpos, final_qpos)  # the env has reset since
+    replay = env_throughput.Replay(groups, config, 1)
+    np.testing.assert_array_equal(replay.run_once(), final_qpos)
+
+
 def test_batched_env_case_repeats_the_recorded_cycle():
     groups, final_qpos, _ = env_throughput.record_env(num_envs=4, steps=30)
     case = env_throughput.BatchedEnv(4, 1, cycle=30)
