@@ -32,10 +32,10 @@ def test_replay_ends_where_the_last_recorded_step_ends():
     next step; the replay ends with the step, so it is compared with the state before that reset
     (found on a processor where a fall landed on the last step: the bench reported no replay)."""
     case = env_throughput.BatchedEnv(32, 1, cycle=10**6)
-    for steps in range(1, 200):
-        case.step()
-        if np.any(case.env.sim.steps == 0):  # some simulation ended on this step and restarted
-            break
+    steps = 0
+    while steps < 200 and (steps == 0 or np.all(case.env.sim.steps)):
+        case.step()  # until some simulation ends on a step (and restarts: its step count is 0)
+        steps += 1
     groups, final_qpos, config = env_throughput.record_env(num_envs=32, steps=steps)
     assert not np.array_equal(case.env.sim.qpos, final_qpos)  # the env has reset since
     replay = env_throughput.Replay(groups, config, 1)

@@ -97,3 +97,34 @@ def test_clean_run_removes_only_run_files(tmp_path):
     assert rf.run_leftovers(tmp_path) == [*rf.RUN_FILES, *rf.RUN_DIRS]
     rf.clean_run(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+CPUINFO = """processor\t: 0
+vendor_id\t: AuthenticAMD
+cpu family\t: 23
+model\t\t: 1
+model name\t: AMD EPYC
+stepping\t: 2
+
+processor\t: 1
+cpu family\t: 99
+model name\t: Other
+"""
+
+
+@pytest.mark.parametrize(
+    "text, want",
+    [
+        (CPUINFO, "AMD EPYC (family 23, model 1, stepping 2)"),
+        ("model name\t: Intel(R) Xeon(R) Processor\n", "Intel(R) Xeon(R) Processor"),
+    ],
+)
+def test_cpu_model_names_the_processor_kind(monkeypatch, tmp_path, text, want):
+    """Run folders and policy records name the processor by model name, family, model and
+    stepping (the first processor's), since one name covered two kinds that compute differently."""
+    import io
+
+    import lorm.utils
+
+    monkeypatch.setattr(lorm.utils, "open", lambda *a, **k: io.StringIO(text), raising=False)
+    assert lorm.utils.cpu_model() == want

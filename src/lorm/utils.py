@@ -45,16 +45,30 @@ def atomic_write_text(path: Path | str, text: str) -> Path:
 
 
 def cpu_model() -> str:
-    """The processor's model name (``/proc/cpuinfo``), else what :mod:`platform` knows. Training is
-    deterministic per seed on one kind of processor, not across kinds: results record it."""
+    """The processor's model name and, where ``/proc/cpuinfo`` gives them, its family, model and
+    stepping (``AMD EPYC (family 23, model 1, stepping 2)``), else what :mod:`platform` knows.
+    Training is deterministic per seed on one kind of processor, not across kinds: results record
+    it. The name alone is not enough: two machines both called "AMD EPYC" (Zen 1 and a later
+    generation) took different floating-point paths here."""
+    fields: dict[str, str] = {}
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
+                if not line.strip():  # the first processor's block is enough
+                    break
+                key, _, value = line.partition(":")
+                fields.setdefault(key.strip(), value.strip())
     except OSError:
         pass
-    return platform.processor() or platform.machine() or "unknown"
+    name = fields.get("model name")
+    if not name:
+        return platform.processor() or platform.machine() or "unknown"
+    ids = [
+        f"{label} {fields[key]}"
+        for label, key in (("family", "cpu family"), ("model", "model"), ("stepping", "stepping"))
+        if fields.get(key)
+    ]
+    return f"{name} ({', '.join(ids)})" if ids else name
 
 
 def environment_versions() -> dict[str, str]:
