@@ -34,7 +34,8 @@ def main() -> None:
     ap.add_argument("--policy", default="walk")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--steps", type=int, default=1440)
-    ap.add_argument("--plot", default="docs/img/walk-schedule.png", help="schedule plot (PNG)")
+    # No default path: a run on another policy must not overwrite the shipped walk's plot in docs/.
+    ap.add_argument("--plot", default=None, help="schedule plot (PNG; default: none)")
     args = ap.parse_args()
 
     policy = load_policy(args.policy)
@@ -45,10 +46,11 @@ def main() -> None:
                             f"{'ok' if r['passed'] else 'MISSED'}", file=sys.stderr),
     )  # fmt: skip
     schedule, episodes = evaluate_schedule(policy, tuple(args.seeds), args.steps)
-    plot_command_tracking(episodes[0][0], args.plot)
+    if args.plot:
+        plot_command_tracking(episodes[0][0], args.plot)
     print(markdown_table(results))
     print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(args.seeds)}; "
-          f"plot {args.plot}")  # fmt: skip
+          f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
     print(json.dumps({
         "policy": policy.name, "seeds": args.seeds, "steps": args.steps,
         "passed": sum(r["passed"] for r in results), "rows": len(results),
