@@ -121,7 +121,7 @@ model name\t: Other
 )
 def test_cpu_model_names_the_processor_kind(monkeypatch, tmp_path, text, want):
     """Run folders and policy records name the processor by model name, family, model and
-    stepping (the first processor's), since one name covered two kinds that compute differently."""
+    stepping (the first processor's): one model name covers several processor generations."""
     import io
 
     import lorm.utils

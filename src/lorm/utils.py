@@ -48,8 +48,8 @@ def cpu_model() -> str:
     """The processor's model name and, where ``/proc/cpuinfo`` gives them, its family, model and
     stepping (``AMD EPYC (family 23, model 1, stepping 2)``), else what :mod:`platform` knows.
     Training is deterministic per seed on one kind of processor, not across kinds: results record
-    it. The name alone is not enough: two machines both called "AMD EPYC" (Zen 1 and a later
-    generation) took different floating-point paths here."""
+    it. The name alone does not tell processor generations apart (machines here that all called
+    themselves "AMD EPYC" ran the same physics at speeds 2.5x apart)."""
     fields: dict[str, str] = {}
     try:
         with open("/proc/cpuinfo") as fh:
