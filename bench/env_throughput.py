@@ -64,6 +64,7 @@ class RecordingBatch:
         self.inner = sim.batch
         self.sim = sim
         self.groups: list[list[tuple]] = [[]]  # the calls up to and including each step
+        self.after_step = sim.qpos.copy()  # the qpos the last step ended with
 
     def reset(self, ids=None, stage=NO_STAGE):
         self.inner.reset(ids, stage=stage)
@@ -80,7 +81,7 @@ class RecordingBatch:
         s = self.sim
         self.groups[-1].append(("step", s.ctrl.copy(), s.xfrc.copy(), nstep))
         self.inner.step(ids, nstep=nstep, stage=stage)
-        self.after_step = s.qpos.copy()  # before the resets of simulations that ended here
+        self.after_step = s.qpos.copy()  # before the resets of the simulations that ended here
         self.groups.append([])
 
     def __getattr__(self, name):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import re
 from pathlib import Path
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 import lorm
+import lorm.utils
 from lorm import run_folder as rf
 
 SRC = Path(lorm.__file__).resolve().parent
@@ -119,12 +121,8 @@ model name\t: Other
         ("model name\t: Intel(R) Xeon(R) Processor\n", "Intel(R) Xeon(R) Processor"),
     ],
 )
-def test_cpu_model_names_the_processor_kind(monkeypatch, tmp_path, text, want):
+def test_cpu_model_names_the_processor_kind(monkeypatch, text, want):
     """Run folders and policy records name the processor by model name, family, model and
     stepping (the first processor's): one model name covers several processor generations."""
-    import io
-
-    import lorm.utils
-
     monkeypatch.setattr(lorm.utils, "open", lambda *a, **k: io.StringIO(text), raising=False)
     assert lorm.utils.cpu_model() == want
