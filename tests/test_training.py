@@ -357,3 +357,29 @@ def test_a_run_killed_after_a_checkpoint_resumes_bit_identically(tmp_path, lr_en
                 for r in read_progress(folder)]  # fmt: skip
 
     np.testing.assert_array_equal(curve(run), curve(tmp_path / "whole"))  # NaN equal to NaN
+
+
+def test_a_step_size_held_until_decay_start_gives_the_constant_runs_policy_until_then(tmp_path):
+    """``learning_rate_decay_start``: until that many samples the run is the constant-step-size
+    run bit for bit (run v18 of docs/RESULTS.md relies on it), after it the step size falls to
+    ``learning_rate_end``, reached at the last update."""
+    import torch
+    from stable_baselines3 import PPO
+
+    env = LormConfig(action_noise_std=0.01, max_episode_steps=100)
+    opts = dict(num_envs=8, n_steps=64, batch_size=512, total_steps=4096, checkpoint_every=1024,
+                seed=5)  # fmt: skip
+    train(env, get_preset("fast", **opts), tmp_path / "constant", quiet=True)
+    held = get_preset("fast", **opts, learning_rate_end=1e-5, learning_rate_decay_start=2048)
+    train(env, held, tmp_path / "held", quiet=True)
+
+    def params(folder, steps):
+        model = PPO.load(folder / "checkpoints" / f"{steps:012d}" / "model.zip", device="cpu")
+        return model, model.policy.state_dict()
+
+    for steps, same in ((2048, True), (4096, False)):
+        (a, pa), (b, pb) = params(tmp_path / "constant", steps), params(tmp_path / "held", steps)
+        equal = all(torch.equal(pa[k], pb[k]) for k in pa)
+        assert equal is same, f"at {steps} samples"
+    assert a.policy.optimizer.param_groups[0]["lr"] == held.learning_rate
+    assert b.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5, rel=1e-9)

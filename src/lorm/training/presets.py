@@ -23,9 +23,11 @@ class TrainConfig:
     batch_size: int = 1024  # minibatch size
     n_epochs: int = 5
     learning_rate: float = 3e-4
-    # None: constant. A number: the step size falls linearly from learning_rate at the first update
-    # to this value at total_steps (counted in samples, so a resumed run follows the same line).
+    # None: constant. A number: the step size falls linearly from learning_rate to this value at
+    # total_steps (counted in samples, so a resumed run follows the same line), starting at the
+    # first update, or held at learning_rate until learning_rate_decay_start samples.
     learning_rate_end: float | None = None
+    learning_rate_decay_start: int = 0
     clip_range: float = 0.2
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -90,6 +92,14 @@ class TrainConfig:
             )
         if self.learning_rate_end is not None:
             in_range("learning_rate_end", 0.0, 1.0)
+        integer("training option learning_rate_decay_start", self.learning_rate_decay_start, 0,
+                self.total_steps - 1)  # fmt: skip
+        if self.learning_rate_decay_start and self.learning_rate_end is None:
+            raise ValueError(
+                "training option learning_rate_decay_start needs learning_rate_end (the value the "
+                f"step size falls to); got learning_rate_decay_start = "
+                f"{self.learning_rate_decay_start} and no learning_rate_end"
+            )
         in_range("gamma", 0.0, 1.0, lo_open=True)
         in_range("gae_lambda", 0.0, 1.0)
         in_range("clip_range", 0.0, 1.0, lo_open=True)
@@ -111,20 +121,30 @@ class TrainConfig:
 
 @dataclass(frozen=True)
 class LinearSchedule:
-    """SB3 schedule: ``start`` at progress_remaining 1, ``end`` at 0 (a class, so it pickles)."""
+    """SB3 schedule: ``start`` until progress_remaining ``fall_from`` (1: from the first update),
+    then a line to ``end`` at 0 (a class, so it pickles; runs saved before ``fall_from`` existed
+    load with its default)."""
 
     start: float
     end: float
+    fall_from: float = 1.0
 
     def __call__(self, progress_remaining: float) -> float:
-        return self.end + (self.start - self.end) * progress_remaining
+        if self.fall_from < 1.0 and progress_remaining >= self.fall_from:
+            return self.start
+        # x / 1.0 is x exactly: a line from the first update gives the values it always gave
+        return self.end + (self.start - self.end) * (progress_remaining / self.fall_from)
 
 
 def learning_rate_schedule(cfg: TrainConfig) -> float | LinearSchedule:
-    """What PPO gets as ``learning_rate``: the constant, or the line to ``learning_rate_end``."""
+    """What PPO gets as ``learning_rate``: the constant, or the line to ``learning_rate_end``
+    (held at ``learning_rate`` for the first ``learning_rate_decay_start`` samples)."""
     if cfg.learning_rate_end is None:
         return cfg.learning_rate
-    return LinearSchedule(cfg.learning_rate, cfg.learning_rate_end)
+    if not cfg.learning_rate_decay_start:
+        return LinearSchedule(cfg.learning_rate, cfg.learning_rate_end)
+    fall_from = 1.0 - cfg.learning_rate_decay_start / cfg.total_steps
+    return LinearSchedule(cfg.learning_rate, cfg.learning_rate_end, fall_from)
 
 
 PRESETS: dict[str, TrainConfig] = {
