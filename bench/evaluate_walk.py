@@ -8,6 +8,12 @@ selected on seeds 100-102 (``lorm export --best ...``, the rule in its metadata)
 
     python bench/evaluate_walk.py                                 # walk, seeds 0 1 2
     python bench/evaluate_walk.py --policy runs/walk/checkpoints/000005000000 --seeds 0 1 2 3 4
+    python bench/evaluate_walk.py --seeds 0 --every-phase         # 18 episodes, one per start
+
+A deterministic policy's episode depends on its seed only through the reference phase it starts
+at (and the pushes, where there are pushes): seeds 0 and 2 both start at phase 15, so they give the
+same numbers (a warning says so). ``--every-phase`` runs each seed from each of the 18 phases of
+the reference cycle (the seed still draws the pushes): every start a deterministic evaluation has.
 
 Prints a markdown table and, last, one JSON object with every row.
 """
@@ -19,6 +25,7 @@ import json
 import sys
 import time
 
+from lorm.envs.core import NUM_PHASES
 from lorm.evaluation.walk_conditions import (
     evaluate_conditions,
     evaluate_schedule,
@@ -36,28 +43,56 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=1440)
     # No default path: a run on another policy must not overwrite the shipped walk's plot in docs/.
     ap.add_argument("--plot", default=None, help="schedule plot (PNG; default: none)")
+    ap.add_argument("--every-phase", action="store_true",
+                    help=f"run each seed from each of the {NUM_PHASES} reference phases")  # fmt: skip
     args = ap.parse_args()
+    if min(args.seeds) < 0:
+        ap.error(f"--seeds: seeds are integers >= 0; got {' '.join(map(str, args.seeds))}")
 
     policy = load_policy(args.policy)
+    seeds, phases = tuple(args.seeds), None
+    if args.every_phase:
+        seeds = tuple(s for s in args.seeds for _ in range(NUM_PHASES))
+        phases = tuple(p for _ in args.seeds for p in range(NUM_PHASES))
     start = time.perf_counter()
-    results = evaluate_conditions(
-        policy, tuple(args.seeds), args.steps,
-        log=lambda r: print(f"{r['condition']:24s} value {r['value']:.3f} falls {r['falls']} "
-                            f"{'ok' if r['passed'] else 'MISSED'}", file=sys.stderr),
-    )  # fmt: skip
-    schedule, episodes = evaluate_schedule(policy, tuple(args.seeds), args.steps)
+
+    logged: list[dict] = []
+
+    def log(row):
+        if not logged and not args.every_phase:  # the phases are known once the first row ran
+            warn_repeated_starts(row["seeds"], row["start_phases"])
+        logged.append(row)
+        print(f"{row['condition']:24s} value {row['value']:.3f} falls {row['falls']} "
+              f"{'ok' if row['passed'] else 'MISSED'}", file=sys.stderr)  # fmt: skip
+
+    results = evaluate_conditions(policy, seeds, args.steps, log=log, start_phases=phases)
+    schedule, episodes = evaluate_schedule(policy, seeds, args.steps, start_phases=phases)
     if args.plot:
         plot_command_tracking(episodes[0][0], args.plot)
     print(markdown_table(results))
-    print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(args.seeds)}; "
+    print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(seeds)}; "
           f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
     print(json.dumps({
-        "policy": policy.name, "seeds": args.seeds, "steps": args.steps,
+        "policy": policy.name, "seeds": list(seeds), "start_phases": schedule["start_phases"],
+        "every_phase": args.every_phase, "steps": args.steps,
         "passed": sum(r["passed"] for r in results), "rows": len(results),
         "score": walk_score(results, schedule),
         "wall_s": round(time.perf_counter() - start, 1), "conditions": results,
         "schedule": schedule,
     }))  # fmt: skip
+
+
+def warn_repeated_starts(seeds, phases) -> None:
+    """Say which seeds start at the same phase (they run the same episode without pushes)."""
+    by_phase: dict[int, list[int]] = {}
+    for seed, phase in zip(seeds, phases, strict=True):
+        by_phase.setdefault(phase, []).append(seed)
+    for phase, same in sorted(by_phase.items()):
+        if len(same) > 1:
+            names = ", ".join(map(str, same[:-1])) + f" and {same[-1]}"
+            print(f"warning: seeds {names} start at the same reference phase ({phase}): without "
+                  f"pushes their episodes are the same (--every-phase runs each seed from all "
+                  f"{NUM_PHASES})", file=sys.stderr)  # fmt: skip
 
 
 if __name__ == "__main__":

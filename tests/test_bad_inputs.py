@@ -250,8 +250,11 @@ CONFIG_CASES = [
     ("c.toml", "[train]\nlearning_rate_end = 2\n", "learning_rate_end must be in [0.0, 1.0]"),
     ("c.toml", '[train]\nlearning_rate_end = "low"\n', "learning_rate_end must be a number"),
     ("c.toml", "[train]\nlearning_rate_decay_start = 1000\n", "needs learning_rate_end"),
-    ("c.toml", "[train]\ntotal_steps = 5000\nlearning_rate_end = 1e-5\n"
-     "learning_rate_decay_start = 5000\n", "learning_rate_decay_start must be an integer in [0, 4999]"),
+    (
+        "c.toml",
+        "[train]\ntotal_steps = 5000\nlearning_rate_end = 1e-5\nlearning_rate_decay_start = 5000\n",
+        "learning_rate_decay_start must be an integer in [0, 4999]",
+    ),
     ("c.toml", "[train]\nmax_grad_norm = 0\n", "max_grad_norm"),
     ("c.toml", '[train]\nactivation = "sigmoid"\n', "activation"),
     ("c.toml", '[train]\nnormalize_obs = "yes"\n', "normalize_obs must be true or false"),

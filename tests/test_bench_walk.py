@@ -11,12 +11,14 @@ from pathlib import Path
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 
 
-def _run(script: str, *args: str, cwd: Path | None = None) -> dict:
+def _run(script: str, *args: str, cwd: Path | None = None, stderr: list | None = None) -> dict:
     done = subprocess.run(
         [sys.executable, str(BENCH / script), *args],
         capture_output=True, text=True, timeout=600, cwd=cwd,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
+    if stderr is not None:
+        stderr.append(done.stderr)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -34,3 +36,14 @@ def test_evaluate_walk_bench(tmp_path):
     _run("evaluate_walk.py", "--seeds", "0", "--steps", "30", "--policy", "walk", cwd=plot.parent)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["schedule.png"]
     assert {"condition", "value", "passed", "falls"} <= set(out["conditions"][0])
+
+
+def test_evaluate_walk_names_repeated_starts_and_runs_every_phase():
+    err: list[str] = []
+    out = _run("evaluate_walk.py", "--seeds", "0", "1", "2", "--steps", "5", stderr=err)
+    assert out["start_phases"] == [15, 8, 15] and out["every_phase"] is False
+    assert "warning: seeds 0 and 2 start at the same reference phase (15)" in err[0]
+    out = _run("evaluate_walk.py", "--seeds", "4", "--steps", "5", "--every-phase", stderr=err)
+    assert out["seeds"] == [4] * 18 and out["start_phases"] == list(range(18))
+    assert out["conditions"][0]["start_phases"] == list(range(18))
+    assert "warning" not in err[1] and out["conditions"][0]["falls"] <= 18

@@ -25,7 +25,7 @@ from lorm.envs.core import (
 )
 from lorm.evaluation.metrics import body_velocities, compute_metrics
 from lorm.evaluation.rollout import Rollout
-from lorm.evaluation.runner import run_episode, run_episodes
+from lorm.evaluation.runner import evaluation_config, run_episode, run_episodes
 from lorm.reference.commanded import ENGINE_GRID, engine_command, load_reference_grid
 from lorm.rewards import command_velocity_terms
 from lorm.robot.constants import CONTROL_DT, HALF_PHASES, NUM_PHASES
@@ -418,6 +418,46 @@ def test_run_episodes_equals_run_episode_per_seed():
         np.testing.assert_array_equal(single.qpos, rollout.qpos)
         np.testing.assert_array_equal(single.command, rollout.command)
         assert summary["termination"] == s1["termination"]
+
+
+def test_a_trained_policys_episode_does_not_depend_on_the_other_seeds():
+    """The shipped ``walk`` among seeds 0-2 runs seed 0's single episode bit for bit: called on
+    all rows at once its network rounded row 0 differently (by one float32 ulp) and the episodes
+    parted by 0.19 rad within 20 steps."""
+    from lorm.policies import load_policy
+
+    walk = load_policy("walk")
+    cfg = evaluation_config(walk.env_config)
+    together = run_episodes(walk, cfg, steps=25, seeds=[0, 1, 2])
+    alone, _ = run_episode(walk, cfg, steps=25, seed=0)
+    np.testing.assert_array_equal(together[0][0].qpos, alone.qpos)
+    np.testing.assert_array_equal(together[0][0].qpos, together[2][0].qpos)  # phase 15 twice
+
+
+def test_a_seed_picks_only_the_start_phase_and_start_phases_overrides_it():
+    """A seed's episode of a deterministic policy differs from another's through RSI's start phase
+    and the pushes alone (seeds 0 and 2 both draw phase 15: the same episode without pushes, the
+    flaw docs/RESULTS.md describes); ``start_phases`` sets the phase and leaves every other draw
+    the seed's own: here the pushes (10 N at step 20, drawn after the phase)."""
+    from lorm.envs.config import PushConfig
+    from lorm.policies import load_policy
+
+    walk = load_policy("walk")
+    pushes = PushConfig(force_x=10.0, force_y=6.0, interval=30, duration=8, start=20)
+    cfg = evaluation_config(walk.env_config, pushes=pushes)  # fixed command (0.3, 0, 0)
+    own = run_episodes(walk, cfg, steps=60, seeds=[0, 2])
+    assert [info["start_phase"] for _, info in own] == [15, 15]
+    np.testing.assert_array_equal(own[0][0].qpos[:20], own[1][0].qpos[:20])  # before any push
+    assert not np.array_equal(own[0][0].push_force, own[1][0].push_force)  # their pushes differ
+    moved = run_episodes(walk, cfg, steps=60, seeds=[0, 0], start_phases=[15, 4])
+    assert [info["start_phase"] for _, info in moved] == [15, 4]
+    np.testing.assert_array_equal(moved[0][0].qpos, own[0][0].qpos)  # its own phase: the same
+    assert not np.array_equal(moved[1][0].qpos[1], own[0][0].qpos[1])  # another start
+    np.testing.assert_array_equal(moved[1][0].push_force, own[0][0].push_force)  # same pushes
+    with pytest.raises(ValueError, match=r"start phases must be 2 integers in \[0, 17\]"):
+        run_episodes(walk, cfg, steps=5, seeds=[0, 1], start_phases=[0, 18])
+    with pytest.raises(ValueError, match="1 start phases for 2 seeds"):
+        run_episodes(walk, cfg, steps=5, seeds=[0, 1], start_phases=[0])
 
 
 def test_body_velocities_of_a_circle():

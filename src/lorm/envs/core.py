@@ -360,13 +360,26 @@ class LormBatch:
         for i, s in zip(ids, seeds, strict=True):
             self.rngs[i] = np.random.default_rng(s)
 
-    def reset(self, ids: np.ndarray | None = None) -> np.ndarray:
-        """Start new episodes in simulations ``ids`` (RSI or FSI); returns their observations."""
+    def reset(self, ids: np.ndarray | None = None, phases: np.ndarray | None = None) -> np.ndarray:
+        """Start new episodes in simulations ``ids`` (RSI or FSI); returns their observations.
+
+        ``phases``: the reference phase (0-17) each starts at, instead of RSI's draw; the
+        generators still make that draw, so every later draw (commands, randomization, pushes) is
+        the one the seed's own episode makes."""
         ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int64)
         if self.config.init == "rsi":
-            phases = np.array([self.rngs[i].integers(NUM_PHASES) for i in ids], dtype=np.int64)
+            drawn = np.array([self.rngs[i].integers(NUM_PHASES) for i in ids], dtype=np.int64)
         else:
-            phases = np.zeros(len(ids), dtype=np.int64)
+            drawn = np.zeros(len(ids), dtype=np.int64)
+        if phases is None:
+            phases = drawn
+        else:
+            phases = np.asarray(phases, dtype=np.int64).reshape(-1)
+            if phases.shape != ids.shape or phases.min() < 0 or phases.max() >= NUM_PHASES:
+                raise ValueError(
+                    f"start phases must be {len(ids)} integers in [0, {NUM_PHASES - 1}]; got "
+                    f"{phases.tolist()}"
+                )
         if self.randomizer is not None:
             self.terrain_id[ids], self.latency[ids] = self.randomizer.draw(
                 ids, self.rngs, self.strength

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from lorm.envs.config import LormConfig
-from lorm.envs.core import LormBatch
+from lorm.envs.core import ACT_DIM, LormBatch
 from lorm.evaluation.rollout import ARRAY_FIELDS, Rollout
 from lorm.robot.constants import CONTROL_DT
 from lorm.robot.state import quat_to_euler
@@ -87,17 +87,30 @@ def run_episodes(
     seeds: list[int] | tuple[int, ...] = (0,),
     label: str = "policy",
     progress: Callable[[int], None] | None = None,
+    start_phases: list[int] | tuple[int, ...] | None = None,
 ) -> list[tuple[Rollout, dict]]:
     """:func:`run_episode` for several seeds at once, in one batch: episode i is exactly the
-    single episode with ``seeds[i]`` (each simulation has its own generator and physics), the
-    policy sees all of them in one call. A fallen episode stops being recorded."""
+    single episode with ``seeds[i]``, whatever the other seeds (each simulation has its own
+    generator and physics, and the policy is called on one observation at a time: a network's
+    batched matrix product can round a row differently by its place in the batch, by one float32
+    ulp, and the closed loop grows that to 0.1 rad within 20 steps, so the shipped ``walk``
+    called on all rows at once gave seed 0 a different episode among seeds 0-2 than alone). A
+    fallen episode stops being recorded.
+
+    A seed picks the reference phase its episode starts at (RSI's draw), and for a deterministic
+    policy without pushes or noise that phase is all a seed changes: seeds 0 and 2 both start at
+    phase 15, so they run the same episode. ``start_phases[i]`` starts episode i at that phase
+    instead (its seed still draws everything else). Each summary holds its ``start_phase``."""
     seeds = [int(s) for s in seeds]
+    if start_phases is not None and len(start_phases) != len(seeds):
+        raise ValueError(f"{len(start_phases)} start phases for {len(seeds)} seeds")
     config = dataclasses.replace(config, max_episode_steps=steps, seed=seeds[0])
     n = len(seeds)
     sim = LormBatch(config, num_envs=n, nthread=min(n, 2))
     ids = np.arange(n)
     sim.seed(ids, seeds)
-    obs = sim.reset()
+    obs = sim.reset(phases=start_phases)
+    phases = [int(p) for p in sim.phase]
     recs = [RolloutRecorder(sim.index.joint_qpos) for _ in ids]
     for i, rec in enumerate(recs):
         rec.record(sim.qpos[i], sim.qvel[i], np.zeros(3))
@@ -110,10 +123,15 @@ def run_episodes(
         if commands is not None:
             for i in np.flatnonzero(live):
                 commands[i].append(sim.command[i].copy())  # the command of this step
-        action = np.asarray(policy(obs), dtype=np.float64).reshape(n, -1)
+        action = np.zeros((n, ACT_DIM))  # fallen episodes idle until the others end
+        for i in np.flatnonzero(live):  # one row per call: see the docstring
+            row = np.asarray(policy(obs[i : i + 1]), dtype=np.float64).reshape(-1)
+            if row.shape != (ACT_DIM,):
+                raise ValueError(f"the policy returned {row.size} actions for one observation, "
+                                 f"not {ACT_DIM}")  # fmt: skip
+            action[i] = row
         if not np.all(np.isfinite(action[live])):
             raise ValueError(f"the policy returned NaN or inf at step {k}: {action.tolist()}")
-        action[~live] = 0.0  # fallen episodes idle until the others end
         obs, _, terminated, _, info = sim.step(action)
         for i in np.flatnonzero(live):
             for key, value in info.items():
@@ -140,7 +158,8 @@ def run_episodes(
             None if commands is None else commands[i], terrain=config.terrain.name,
             seed=seeds[i], target_speed_mps=target, fall_step=fall_step[i], policy=label,
         )  # fmt: skip
-        out.append((rollout, {"termination": causes[i], "reward_sums": totals[i]}))
+        out.append((rollout, {"termination": causes[i], "reward_sums": totals[i],
+                              "start_phase": phases[i]}))  # fmt: skip
     return out
 
 

@@ -164,15 +164,22 @@ WALK_CONDITIONS: tuple[WalkCondition, ...] = (
 
 
 def evaluate_conditions(
-    policy, seeds: tuple[int, ...], steps: int = 1440, conditions=WALK_CONDITIONS, log=None
+    policy,
+    seeds: tuple[int, ...],
+    steps: int = 1440,
+    conditions=WALK_CONDITIONS,
+    log=None,
+    start_phases: tuple[int, ...] | None = None,
 ) -> list[dict]:
-    """Run every condition on ``seeds``; one result dict per condition."""
+    """Run every condition on ``seeds`` (episode i from ``start_phases[i]`` if given, else from
+    the phase its seed draws); one result dict per condition."""
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import run_episodes
 
     results = []
     for cond in conditions:
-        episodes = run_episodes(policy, cond.config(policy.env_config), steps, seeds, policy.name)
+        episodes = run_episodes(policy, cond.config(policy.env_config), steps, seeds, policy.name,
+                                start_phases=start_phases)  # fmt: skip
         metrics = [compute_metrics(r) for r, _ in episodes]
         value, ok = cond.judge(metrics)
         row = {
@@ -184,6 +191,7 @@ def evaluate_conditions(
             "passed": ok,
             "falls": sum(bool(m["fell"]) for m in metrics),
             "seeds": list(seeds),
+            "start_phases": [info["start_phase"] for _, info in episodes],
             "mean_body_vx_mps": float(np.mean([m["mean_body_vx_mps"] for m in metrics])),
             "mean_body_vy_mps": float(np.mean([m["mean_body_vy_mps"] for m in metrics])),
             "mean_yaw_rate_radps": float(np.mean([m["mean_yaw_rate_radps"] for m in metrics])),
@@ -226,19 +234,25 @@ SCHEDULE_NAME = "schedule: stand, 0.3 m/s, turn left, 0.5 m/s, stop"
 
 
 def evaluate_schedule(
-    policy, seeds: tuple[int, ...], steps: int = 1440, schedule=WALK_SCHEDULE
+    policy,
+    seeds: tuple[int, ...],
+    steps: int = 1440,
+    schedule=WALK_SCHEDULE,
+    start_phases: tuple[int, ...] | None = None,
 ) -> tuple[dict, list]:
-    """Run the commanded ``schedule`` on ``seeds``: its result dict (passed: no fall in any
-    episode) and the episodes (rollout, info) for plotting."""
+    """Run the commanded ``schedule`` on ``seeds`` (and ``start_phases``, as
+    :func:`evaluate_conditions`): its result dict (passed: no fall in any episode) and the
+    episodes (rollout, info) for plotting."""
     from lorm.evaluation.runner import evaluation_config, run_episodes
 
     trained = policy.env_config
     cfg = evaluation_config(
         trained, command=dataclasses.replace(trained.command, fixed=None, schedule=schedule)
     )
-    episodes = run_episodes(policy, cfg, steps, seeds, policy.name)
+    episodes = run_episodes(policy, cfg, steps, seeds, policy.name, start_phases=start_phases)
     falls = sum(r.fall_step is not None for r, _ in episodes)
     result = {"condition": SCHEDULE_NAME, "falls": falls, "seeds": list(seeds),
+              "start_phases": [info["start_phase"] for _, info in episodes],
               "passed": falls == 0}  # fmt: skip
     return result, episodes
 
