@@ -47,3 +47,5 @@ def test_evaluate_walk_names_repeated_starts_and_runs_every_phase():
     assert out["seeds"] == [4] * 18 and out["start_phases"] == list(range(18))
     assert out["conditions"][0]["start_phases"] == list(range(18))
     assert "warning" not in err[1] and out["conditions"][0]["falls"] <= 18
+    for row in [*out["conditions"], out["schedule"]]:  # a row is met when each episode meets it
+        assert len(row["episodes_met"]) == 18 and row["passed"] == all(row["episodes_met"])

@@ -197,6 +197,7 @@ def evaluate_conditions(
             "mean_yaw_rate_radps": float(np.mean([m["mean_yaw_rate_radps"] for m in metrics])),
             "tracking_accuracy": [m["tracking_accuracy"] for m in metrics],
             "fell": [bool(m["fell"]) for m in metrics],
+            "episodes_met": [cond.judge([m])[1] for m in metrics],  # each episode by the rule
         }
         results.append(row)
         if log is not None:
@@ -207,8 +208,8 @@ def evaluate_conditions(
 def markdown_table(results: list[dict]) -> str:
     lines = [
         "| condition | command (v_x, v_y, ω_z) | target | worst episode | mean v_x | mean v_y | "
-        "mean ω_z | falls | met |",
-        "|---|---|---|---:|---:|---:|---:|---:|---|",
+        "mean ω_z | falls | episodes met | met |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in results:
         c = ", ".join(f"{v:g}" for v in r["command"])
@@ -216,7 +217,7 @@ def markdown_table(results: list[dict]) -> str:
             f"| {r['condition']} | ({c}) | {r['target']} | {r['value']:.3f} | "
             f"{r['mean_body_vx_mps']:.3f} | {r['mean_body_vy_mps']:+.3f} | "
             f"{r['mean_yaw_rate_radps']:+.3f} | {r['falls']}/{len(r['seeds'])} | "
-            f"{'yes' if r['passed'] else '**no**'} |"
+            f"{sum(r['episodes_met'])}/{len(r['seeds'])} | {'yes' if r['passed'] else '**no**'} |"
         )
     return "\n".join(lines)
 
@@ -253,6 +254,7 @@ def evaluate_schedule(
     falls = sum(r.fall_step is not None for r, _ in episodes)
     result = {"condition": SCHEDULE_NAME, "falls": falls, "seeds": list(seeds),
               "start_phases": [info["start_phase"] for _, info in episodes],
+              "episodes_met": [r.fall_step is None for r, _ in episodes],
               "passed": falls == 0}  # fmt: skip
     return result, episodes
 
