@@ -12,7 +12,13 @@ import pytest
 from lorm.envs.config import LormConfig
 from lorm.evaluation.runner import run_episode
 from lorm.policies import load_policy
-from lorm.run_folder import latest_checkpoint, read_progress
+from lorm.run_folder import (
+    MODEL,
+    checkpoint_name,
+    checkpoints_dir,
+    latest_checkpoint,
+    read_progress,
+)
 from lorm.training import get_preset, train
 
 ENV = LormConfig(action_noise_std=0.01, max_episode_steps=200)
@@ -374,7 +380,7 @@ def test_a_step_size_held_until_decay_start_gives_the_constant_runs_policy_until
     train(env, held, tmp_path / "held", quiet=True)
 
     def params(folder, steps):
-        model = PPO.load(folder / "checkpoints" / f"{steps:012d}" / "model.zip", device="cpu")
+        model = PPO.load(checkpoints_dir(folder) / checkpoint_name(steps) / MODEL, device="cpu")
         return model, model.policy.state_dict()
 
     for steps, same in ((2048, True), (4096, False)):

@@ -141,9 +141,7 @@ def learning_rate_schedule(cfg: TrainConfig) -> float | LinearSchedule:
     (held at ``learning_rate`` for the first ``learning_rate_decay_start`` samples)."""
     if cfg.learning_rate_end is None:
         return cfg.learning_rate
-    if not cfg.learning_rate_decay_start:
-        return LinearSchedule(cfg.learning_rate, cfg.learning_rate_end)
-    fall_from = 1.0 - cfg.learning_rate_decay_start / cfg.total_steps
+    fall_from = 1.0 - cfg.learning_rate_decay_start / cfg.total_steps  # 1.0 exactly for 0
     return LinearSchedule(cfg.learning_rate, cfg.learning_rate_end, fall_from)
 
 
