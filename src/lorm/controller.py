@@ -16,7 +16,6 @@ pose, and it checks that every observation carries the phase entry it expects.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import numpy as np
 from lorm.residual import apply_residual, residual_delta
 from lorm.robot.constants import CONTROLLED_JOINTS, HALF_PHASES, JOINT_NAMES, NUM_PHASES
 from lorm.symmetry import ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN, mirror_command
+from lorm.utils import file_sha256
 
 BACKENDS = ("auto", "onnxruntime", "numpy")
 FORMAT = "lorm-onnx-policy"  # lorm.export_onnx.ONNX_FORMAT, not imported: that module needs torch
@@ -51,10 +51,6 @@ def numpy_forward(arrays: dict, activations: list[str | None], obs: np.ndarray) 
     return np.minimum(np.maximum(x, arrays["low"]), arrays["high"])
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def read_metadata(onnx_path: Path | str) -> dict:
     """The ``.json`` beside an exported ``.onnx``, checked: format, the .onnx checksum, and joint
     orders and mirror maps equal to this lorm's. Raises ``FileNotFoundError`` or ``ValueError``."""
@@ -76,7 +72,7 @@ def read_metadata(onnx_path: Path | str) -> dict:
             f"{meta_path} is not lorm ONNX metadata of format version {FORMAT_VERSION} "
             f"(format {meta.get('format')!r}, version {meta.get('format_version')!r})"
         )
-    if _sha256(path) != meta["onnx"]["sha256"]:
+    if file_sha256(path) != meta["onnx"]["sha256"]:
         raise ValueError(f"{path} does not match the sha256 in {meta_path.name}: file changed?")
     maps = meta["mirror_maps"]
     if (
@@ -112,7 +108,7 @@ class _NumpyNetwork:
         npz = path.parent / meta["weights"]["file"]
         if not npz.exists():
             raise FileNotFoundError(f"weights file {npz} of the numpy backend not found")
-        if _sha256(npz) != meta["weights"]["sha256"]:
+        if file_sha256(npz) != meta["weights"]["sha256"]:
             raise ValueError(f"{npz} does not match the sha256 in {path.with_suffix('.json').name}")
         with np.load(npz, allow_pickle=False) as z:
             self.arrays = {k: z[k] for k in z.files}
@@ -211,7 +207,7 @@ class Controller:
             path = PACKAGE_GRID.with_name(ref["file"])
             if not path.exists():
                 raise FileNotFoundError(f"commanded reference grid {path} not found")
-            if _sha256(path) != ref["sha256"]:
+            if file_sha256(path) != ref["sha256"]:
                 raise ValueError(
                     f"commanded reference grid {path} differs from the one {self.path.name} was "
                     "exported with (sha256)"

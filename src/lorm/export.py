@@ -45,7 +45,6 @@ Report a selected policy on other seeds than those that selected it.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import shlex
 import subprocess
@@ -63,6 +62,7 @@ from lorm.run_folder import (
     read_progress,
     read_run_config,
 )
+from lorm.utils import file_sha256
 
 SELECTION_RULES = ("latest", "speed", "tracking", "command-tracking", "walk-conditions")
 DEFAULT_SELECTION_SEEDS = (100, 101, 102)
@@ -120,10 +120,6 @@ def git_state() -> dict:
         }
     except (OSError, subprocess.SubprocessError):
         return {"commit": None, "dirty": None}
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def reference_files(cfg: LormConfig) -> list[Path]:
@@ -276,7 +272,7 @@ def export_run(
         "export_command": shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None,
         **git_state(),
         "robot_checksum": _robot_checksum(env_cfg),
-        "reference_sha256": {p.name: _sha256(p) for p in reference_files(env_cfg)},
+        "reference_sha256": {p.name: file_sha256(p) for p in reference_files(env_cfg)},
         "train_wall_s": _wall_at(run_dir, chosen),
         "train_samples": chosen,
         "versions": run_config.get("versions"),

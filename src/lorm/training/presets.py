@@ -28,6 +28,11 @@ class TrainConfig:
     # first update, or held at learning_rate until learning_rate_decay_start samples.
     learning_rate_end: float | None = None
     learning_rate_decay_start: int = 0
+    # None: fresh networks. A policy (a .zip with its .json, a run folder, a checkpoint folder
+    # RUN/checkpoints/<steps> or a shipped name): the run starts from its policy and value networks
+    # (the Gaussian's log std included) and its observation normalisation (fine-tuning). Its task,
+    # observation size and network shape must be this run's; the optimizer starts afresh.
+    init_from: str | None = None
     clip_range: float = 0.2
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -64,6 +69,13 @@ class TrainConfig:
             integer(f"training option {name}", getattr(self, name), 1, most)
         integer("training option seed", self.seed, 0)
         flag("training option normalize_obs", self.normalize_obs)
+        if self.init_from is not None and (
+            not isinstance(self.init_from, str) or not self.init_from
+        ):
+            raise ValueError(
+                f"training option init_from must name a policy (a path or a shipped name); "
+                f"got {self.init_from!r}"
+            )
         if not isinstance(self.preset, str) or not isinstance(self.extra, dict):
             raise ValueError(
                 f"training options preset and extra must be a name and a table; got "

@@ -46,7 +46,7 @@ from lorm.run_folder import (
     write_run_config,
 )
 from lorm.training.presets import TrainConfig, learning_rate_schedule
-from lorm.utils import environment_versions
+from lorm.utils import environment_versions, file_sha256
 
 
 def _activation(name: str):
@@ -167,6 +167,57 @@ def _rms_state(rms) -> dict:
 
 def _set_rms(rms, state: dict) -> None:
     rms.mean, rms.var, rms.count = state["mean"].copy(), state["var"].copy(), state["count"]
+
+
+def initial_policy(env_cfg: LormConfig, cfg: TrainConfig):
+    """The policy ``cfg.init_from`` names, loaded and checked against this run (task, observation
+    size, network shape, normalisation), or None; every mismatch is one ValueError line naming
+    the option, before any work starts."""
+    if cfg.init_from is None:
+        return None
+    from lorm.envs.core import observation_size
+    from lorm.policies import Policy, load_policy
+
+    where = f"training option init_from {cfg.init_from!r}"
+    try:
+        policy = load_policy(cfg.init_from)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if not isinstance(policy, Policy):
+        raise ValueError(f"{where}: an ONNX export holds no value network; name its .zip")
+    trained, meta = policy.env_config, policy.meta
+    mismatches = []
+    if trained.task != env_cfg.task:
+        mismatches.append(f"task {trained.task} (this run: {env_cfg.task})")
+    if meta["obs_dim"] != observation_size(env_cfg):
+        mismatches.append(f"{meta['obs_dim']} observations (this run: {observation_size(env_cfg)})")
+    shape = tuple(meta["train"].get("net_arch", ())), meta["train"].get("activation")
+    if shape != (tuple(cfg.net_arch), cfg.activation):
+        mismatches.append(
+            f"networks {list(shape[0])} {shape[1]} (this run: {list(cfg.net_arch)} {cfg.activation})"
+        )
+    if bool(meta["obs_norm"]["mean"]) != cfg.normalize_obs:
+        mismatches.append(
+            f"normalize_obs {bool(meta['obs_norm']['mean'])} (this run: {cfg.normalize_obs})"
+        )
+    if mismatches:
+        raise ValueError(f"{where} was trained with {'; '.join(mismatches)}")
+    return policy
+
+
+def start_from_policy(model, venv, policy) -> None:
+    """Load ``policy``'s networks (and log std) into ``model`` and its observation normalisation
+    into ``venv``: the running statistics continue as if they had seen the policy's training
+    samples (its ``train.steps``)."""
+    model.policy.load_state_dict(policy.model.policy.state_dict())
+    norm, _, _ = _wrappers(venv)
+    if norm is not None:
+        stats = policy.meta["obs_norm"]
+        _set_rms(norm.obs_rms, {
+            "mean": np.asarray(stats["mean"], dtype=np.float64),
+            "var": np.asarray(stats["var"], dtype=np.float64),
+            "count": float(policy.meta["train"].get("steps") or 1),
+        })  # fmt: skip
 
 
 def _resume_state(model, venv, callback) -> dict:
@@ -480,6 +531,14 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
     existing = latest_checkpoint(run_dir, warn=warn) if resume else None
     if resume and existing is None:
         raise FileNotFoundError(f"--resume: no checkpoint in {run_dir} (no latest.json)")
+    start = initial_policy(env_cfg, cfg) if existing is None else None  # resumed: its own model
+    if start is not None:
+        config_record["init_from"] = {
+            "policy": str(start.path),
+            "name": start.name,
+            "steps": start.meta["train"].get("steps"),
+            "sha256": file_sha256(start.path),
+        }
     if not resume:
         leftovers = run_leftovers(run_dir)
         if leftovers and has_latest(run_dir) and not clean:
@@ -546,6 +605,8 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
                            "log_std_init": cfg.log_std_init},
             tensorboard_log=str(tensorboard_dir(run_dir)), seed=cfg.seed, device="cpu", verbose=0,
         )  # fmt: skip
+        if start is not None:
+            start_from_policy(model, venv, start)
     remaining = cfg.total_steps - start_steps
     if remaining > 0:
         callback = ProgressCallback(
