@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import zipfile
 
 import numpy as np
@@ -389,3 +390,92 @@ def test_a_step_size_held_until_decay_start_gives_the_constant_runs_policy_until
         assert equal is same, f"at {steps} samples"
     assert a.policy.optimizer.param_groups[0]["lr"] == held.learning_rate
     assert b.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5, rel=1e-9)
+
+
+def _fine_tune_opts(**extra):
+    return get_preset("fast", num_envs=8, n_steps=64, batch_size=512, checkpoint_every=512,
+                      seed=4, **extra)  # fmt: skip
+
+
+def test_init_from_loads_the_policys_networks_and_normalisation(trained_run):
+    """``start_from_policy``: the fresh model acts exactly as the policy it starts from, and the
+    env normalises observations with that policy's statistics."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from lorm.training.train import initial_policy, make_vec_env, start_from_policy
+
+    _, source_path, _ = trained_run
+    cfg = _fine_tune_opts(total_steps=512, init_from=str(source_path))
+    source = initial_policy(ENV, cfg)
+    venv = make_vec_env(ENV, cfg)
+    model = PPO("MlpPolicy", venv, policy_kwargs={"net_arch": list(cfg.net_arch),
+                "activation_fn": torch.nn.Tanh, "log_std_init": cfg.log_std_init}, device="cpu")  # fmt: skip
+    fresh = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    start_from_policy(model, venv, source)
+    loaded, theirs = model.policy.state_dict(), source.model.policy.state_dict()
+    assert all(torch.equal(loaded[k], theirs[k]) for k in theirs)
+    assert not all(torch.equal(fresh[k], theirs[k]) for k in theirs)
+    np.testing.assert_array_equal(venv.obs_rms.mean, source.mean)
+    assert venv.obs_rms.count == source.meta["train"]["steps"]
+    venv.training = False  # reset() would otherwise add its observations to the statistics
+    obs = venv.reset()
+    mine, _ = model.predict(venv.normalize_obs(venv.get_original_obs()), deterministic=True)
+    np.testing.assert_allclose(mine, source(venv.get_original_obs()), atol=1e-6)
+    assert obs.shape == venv.get_original_obs().shape
+    venv.close()
+
+
+def test_a_fine_tuning_run_starts_near_its_policy_records_it_and_resumes_bit_identically(
+    trained_run, tmp_path
+):
+    import torch
+    from stable_baselines3 import PPO
+
+    from lorm.utils import file_sha256
+
+    _, source_path, _ = trained_run
+    source = PPO.load(source_path, device="cpu").policy.state_dict()
+
+    def distance(run, steps):
+        model = PPO.load(checkpoints_dir(run) / checkpoint_name(steps) / MODEL, device="cpu")
+        mine = model.policy.state_dict()
+        return max(float((mine[k] - source[k]).abs().max()) for k in source)
+
+    tuned = _fine_tune_opts(total_steps=1024, init_from=str(source_path))
+    train(ENV, tuned, tmp_path / "whole", quiet=True)
+    train(ENV, _fine_tune_opts(total_steps=512), tmp_path / "fresh", quiet=True)
+    assert distance(tmp_path / "whole", 512) < 0.05 < distance(tmp_path / "fresh", 512)
+    record = json.loads((tmp_path / "whole" / "config.json").read_text())
+    assert record["train"]["init_from"] == str(source_path)
+    assert record["init_from"]["sha256"] == file_sha256(source_path)
+    assert record["init_from"]["steps"] == 61440
+
+    train(ENV, dataclasses.replace(tuned, total_steps=512), tmp_path / "parts", quiet=True)
+    train(ENV, tuned, tmp_path / "parts", resume=True, quiet=True)  # from its own checkpoint
+    a = PPO.load(checkpoints_dir(tmp_path / "whole") / checkpoint_name(1024) / MODEL, device="cpu")
+    b = PPO.load(checkpoints_dir(tmp_path / "parts") / checkpoint_name(1024) / MODEL, device="cpu")
+    pa, pb = a.policy.state_dict(), b.policy.state_dict()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def test_init_from_a_policy_unlike_the_run_is_refused_before_any_work(trained_run, tmp_path):
+    _, source_path, _ = trained_run
+    command = dataclasses.replace(ENV, task="command")
+    cases = (
+        (command, {}, "task fast (this run: command)"),
+        (ENV, {"net_arch": (64, 64)}, "networks [128, 128] tanh (this run: [64, 64] tanh)"),
+        (ENV, {"normalize_obs": False}, "normalize_obs True (this run: False)"),
+    )
+    for env, extra, message in cases:
+        cfg = _fine_tune_opts(total_steps=512, init_from=str(source_path), **extra)
+        with pytest.raises(
+            ValueError, match=rf"init_from .* was trained with {re.escape(message)}"
+        ):
+            train(env, cfg, tmp_path / "run", quiet=True)
+        assert not (tmp_path / "run" / "config.json").exists()
+    with pytest.raises(ValueError, match=r"training option init_from 'no-such-policy': policy"):
+        train(ENV, _fine_tune_opts(total_steps=512, init_from="no-such-policy"), tmp_path / "run")
+    for bad in ("", 3):
+        with pytest.raises(ValueError, match="training option init_from must name a policy"):
+            _fine_tune_opts(total_steps=512, init_from=bad)
