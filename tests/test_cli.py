@@ -184,6 +184,23 @@ def test_bad_values_in_a_config_file_exit_2_before_training(text, message, tmp_p
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--init-from", "nope"], "--init-from 'nope': policy 'nope' is neither a file"),
+        (["--init-from", "fast-plain", "--task", "command"],
+         "--init-from 'fast-plain' was trained with task fast (this run: command)"),
+        (["--init-from", "walk"], "--init-from 'walk' was trained with task command (this run: fast)"),
+    ],
+)  # fmt: skip
+def test_init_from_a_missing_or_unlike_policy_exits_2_before_training(args, message, tmp_path,
+                                                                     capsys):  # fmt: skip
+    assert main(["train", *args, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("lorm: error:") and message in err[-1], err[-1]
+    assert not (tmp_path / "run").exists()
+
+
 def test_video_name_must_be_mp4_before_any_rollout(tiny_policy, tmp_path, capsys):
     assert main(["eval", str(tiny_policy), "--video", str(tmp_path / "v.gif")]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]

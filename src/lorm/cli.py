@@ -419,6 +419,13 @@ def cmd_train(args) -> None:
     from lorm.training import train
 
     env_cfg, cfg = train_configs(args)
+    if args.init_from is not None and not args.resume:  # checked before any work, by its flag
+        from lorm.training.train import initial_policy
+
+        try:
+            initial_policy(env_cfg, cfg, where=f"--init-from {args.init_from!r}")
+        except ValueError as exc:
+            raise CliError(_one_line(exc)) from None
     out = train(
         env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv,
         clean=args.overwrite,
@@ -469,7 +476,7 @@ def train_configs(args):
     return env_cfg, _train_config_from_args(args, preset, train_over)
 
 
-_TRAIN_FLAGS = ("total_steps", "seed", "num_envs", "nthread", "checkpoint_every")
+_TRAIN_FLAGS = ("total_steps", "seed", "num_envs", "nthread", "checkpoint_every", "init_from")
 
 
 def _train_config_from_args(args, preset: str, overrides: dict):
@@ -1112,6 +1119,12 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"env steps between checkpoints (default {train_defaults.checkpoint_every}; the "
         f"first comes at min({FIRST_CHECKPOINT}, this), each after the PPO update that reaches "
         "it); Ctrl-C or SIGTERM also writes one, after the update in progress",
+    )  # fmt: skip
+    p.add_argument(
+        "--init-from", metavar="POLICY",
+        help="start from this policy's networks and observation normalisation instead of fresh "
+        "ones (fine-tuning): a shipped name, .zip, run folder or checkpoint trained for the same "
+        "task and networks (default: fresh)",
     )  # fmt: skip
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument(

@@ -169,16 +169,16 @@ def _set_rms(rms, state: dict) -> None:
     rms.mean, rms.var, rms.count = state["mean"].copy(), state["var"].copy(), state["count"]
 
 
-def initial_policy(env_cfg: LormConfig, cfg: TrainConfig):
+def initial_policy(env_cfg: LormConfig, cfg: TrainConfig, where: str | None = None):
     """The policy ``cfg.init_from`` names, loaded and checked against this run (task, observation
-    size, network shape, normalisation), or None; every mismatch is one ValueError line naming
-    the option, before any work starts."""
+    size, network shape, normalisation), or None; every mismatch is one ValueError line starting
+    with ``where`` (default: the option's name), before any work starts."""
     if cfg.init_from is None:
         return None
     from lorm.envs.core import observation_size
     from lorm.policies import Policy, load_policy
 
-    where = f"training option init_from {cfg.init_from!r}"
+    where = where or f"training option init_from {cfg.init_from!r}"
     try:
         policy = load_policy(cfg.init_from)
     except (FileNotFoundError, ValueError) as exc:
