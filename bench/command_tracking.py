@@ -3,7 +3,7 @@
 Used to compare training designs of the commanded policy at equal sample budgets (docs/RESULTS.md,
 "Commanded policy walk"), e.g. the engine-grid reference against the paper's one fixed cycle:
 
-    lorm train --config examples/walk.toml --command-reference fixed --total-steps 1500000 \\
+    lorm train --config examples/walk-base.toml --command-reference fixed --total-steps 1500000 \\
         --out runs/walk-fixed
     python bench/command_tracking.py runs/walk/checkpoints/000001500000 \\
         runs/walk-fixed/checkpoints/000001500000

@@ -2,6 +2,8 @@
 # Rebuild every shipped policy from its config: train, then export the checkpoint that the policy's
 # selection rule picks on the selection seeds 100-102 (lorm.export); report them on other seeds.
 #   examples/rebuild-policies.sh [NAME ...]      (default: all six; about 2 h on 2 cores)
+# walk has two stages: examples/walk-base.toml, exported to runs/walk-base/selected-wc.zip, then
+# examples/walk.toml, which starts from that file.
 # Runs go to runs/NAME (an existing run is continued with --resume, never overwritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,11 +20,18 @@ for name in "${names[@]}"; do
     exit 2
   fi
 done
-for name in "${names[@]}"; do
-  if [ -f "runs/$name/config.json" ]; then
-    lorm train --out "runs/$name" --resume
+train() {  # train() CONFIG RUN: start the run, or continue it
+  if [ -f "$2/config.json" ]; then
+    lorm train --out "$2" --resume
   else
-    lorm train --config "examples/$name.toml" --out "runs/$name"
+    lorm train --config "$1" --out "$2"
   fi
+}
+for name in "${names[@]}"; do
+  if [ "$name" = walk ]; then  # stage 1, whose export examples/walk.toml fine-tunes (init_from)
+    train examples/walk-base.toml runs/walk-base
+    lorm export runs/walk-base --best walk-conditions --out runs/walk-base/selected-wc.zip
+  fi
+  train "examples/$name.toml" "runs/$name"
   lorm export "runs/$name" --best "${RULE[$name]}" --out "src/lorm/data/policies/$name.zip"
 done

@@ -148,7 +148,9 @@ def regenerate_command(run_config: dict) -> str:
     return shlex.join(argv)
 
 
-def describe(cfg: LormConfig, steps: int) -> str:
+def describe(cfg: LormConfig, steps: int, init_from: dict | None = None) -> str:
+    """One line: the task, grounds, randomization and samples (a fine-tuning run's counted from
+    the policy it started from, ``init_from`` of its run config)."""
     if cfg.task == "command":
         c = cfg.command
         what = (
@@ -172,6 +174,15 @@ def describe(cfg: LormConfig, steps: int) -> str:
     if cfg.pushes.enabled:
         p = cfg.pushes
         extras.append(f"pushes {p.force_x:g}/{p.force_y:g} N every {p.interval} steps")
+    if init_from:
+        return (
+            f"{what}, "
+            + ", ".join(extras)
+            + (
+                f", fine-tuned {steps / 1e6:.2f}M steps from {init_from['name']} "
+                f"({(init_from.get('steps') or 0) / 1e6:.2f}M steps)"
+            )
+        )
     return f"{what}, " + ", ".join(extras) + f", {steps / 1e6:.2f}M steps"
 
 
@@ -275,6 +286,7 @@ def export_run(
         "reference_sha256": {p.name: file_sha256(p) for p in reference_files(env_cfg)},
         "train_wall_s": _wall_at(run_dir, chosen),
         "train_samples": chosen,
+        "init_from": run_config.get("init_from"),  # a fine-tuning run: the policy it started from
         "versions": run_config.get("versions"),
     }
     meta["selection"] = {
@@ -284,7 +296,7 @@ def export_run(
         "scores": {str(k): v for k, v in scores.items()},
         "chosen_steps": chosen,
     }
-    meta["description"] = describe(env_cfg, chosen)
+    meta["description"] = describe(env_cfg, chosen, run_config.get("init_from"))
     meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]))
     return write_policy_files(ckpts[chosen] / MODEL, out, meta)
 
