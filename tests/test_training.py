@@ -450,6 +450,12 @@ def test_a_fine_tuning_run_starts_near_its_policy_records_it_and_resumes_bit_ide
     assert record["train"]["init_from"] == str(source_path)
     assert record["init_from"]["sha256"] == file_sha256(source_path)
     assert record["init_from"]["steps"] == 61440
+    from lorm.export import export_run
+
+    meta = json.loads(export_run(tmp_path / "whole", tmp_path / "p.zip").with_suffix(".json")
+                      .read_text())  # fmt: skip
+    assert meta["provenance"]["init_from"] == record["init_from"]
+    assert meta["description"].endswith("fine-tuned 0.00M steps from policy (0.06M steps)")
 
     train(ENV, dataclasses.replace(tuned, total_steps=512), tmp_path / "parts", quiet=True)
     train(ENV, tuned, tmp_path / "parts", resume=True, quiet=True)  # from its own checkpoint
