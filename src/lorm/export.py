@@ -174,16 +174,11 @@ def describe(cfg: LormConfig, steps: int, init_from: dict | None = None) -> str:
     if cfg.pushes.enabled:
         p = cfg.pushes
         extras.append(f"pushes {p.force_x:g}/{p.force_y:g} N every {p.interval} steps")
+    samples = f"{steps / 1e6:.2f}M steps"
     if init_from:
-        return (
-            f"{what}, "
-            + ", ".join(extras)
-            + (
-                f", fine-tuned {steps / 1e6:.2f}M steps from {init_from['name']} "
-                f"({(init_from.get('steps') or 0) / 1e6:.2f}M steps)"
-            )
-        )
-    return f"{what}, " + ", ".join(extras) + f", {steps / 1e6:.2f}M steps"
+        start = (init_from.get("steps") or 0) / 1e6
+        samples = f"fine-tuned {samples} from {init_from['name']} ({start:.2f}M steps)"
+    return f"{what}, " + ", ".join(extras) + f", {samples}"
 
 
 def score_policy(policy: Policy, rule: str, seeds: tuple[int, ...], steps: int = 1440) -> float:
