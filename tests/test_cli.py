@@ -161,6 +161,56 @@ def test_bad_config_file(text, message, tmp_path, capsys):
     assert message in capsys.readouterr().err
 
 
+def test_config_file_merged_over_its_base(tmp_path):
+    """``base``: the file's tables replace the base's key by key (a nested table is merged, an
+    array replaced); the path is relative to the file, not to the working directory."""
+    from lorm.cli import build_parser, train_configs
+
+    (tmp_path / "stage1").mkdir()
+    (tmp_path / "stage1" / "base.toml").write_text(
+        '[env]\ntask = "command"\n[env.command]\nvy_sigma = 0.08\nwz_sigma = 0.3\n'
+        "[env.randomization]\nramp_steps = 1000\nfriction = [0.5, 1.5]\n"
+        '[[env.randomization.terrains]]\nname = "plain"\n'
+        '[[env.randomization.terrains]]\nname = "slopes"\n'
+        "[train]\ntotal_steps = 5000\ncheckpoint_every = 1000\n"
+    )
+    (tmp_path / "stage2.toml").write_text(
+        'base = "stage1/base.toml"\n[env.command]\nvy_sigma = 0.04\n'
+        '[env.randomization]\nramp_steps = 0\n[[env.randomization.terrains]]\nname = "plain"\n'
+        "[train]\ntotal_steps = 2000\n"
+    )
+    args = build_parser().parse_args(
+        ["train", "--config", str(tmp_path / "stage2.toml"), "--out", str(tmp_path / "run")]
+    )
+    env_cfg, train_cfg = train_configs(args)
+    assert env_cfg.task == "command"  # the base's
+    assert (env_cfg.command.vy_sigma, env_cfg.command.wz_sigma) == (0.04, 0.3)  # merged table
+    assert env_cfg.randomization.ramp_steps == 0
+    assert tuple(env_cfg.randomization.friction) == (0.5, 1.5)
+    assert [t.name for t in env_cfg.randomization.terrains] == ["plain"]  # the array replaced
+    assert (train_cfg.total_steps, train_cfg.checkpoint_every) == (2000, 1000)
+
+
+@pytest.mark.parametrize(
+    "files, message",
+    [
+        ({"c.toml": 'base = "missing.toml"\n'}, "base 'missing.toml' of config file"),
+        ({"c.toml": "base = 3\n"}, "base in config file"),
+        ({"c.toml": 'base = "c.toml"\n'}, "is a cycle"),
+        ({"c.toml": 'base = "b.toml"\n', "b.toml": 'base = "c.toml"\n'}, "is a cycle"),
+        ({"c.toml": 'base = "b.toml"\n', "b.toml": "[train]\nwarp = 9\n"},
+         "unknown train config keys ['warp']"),
+    ],
+)  # fmt: skip
+def test_bad_base_of_a_config_file(files, message, tmp_path, capsys):
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    assert main(["train", "--config", str(tmp_path / "c.toml"), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("lorm: error:") and message in err[-1], err[-1]
+    assert not (tmp_path / "r").exists()
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

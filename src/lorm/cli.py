@@ -372,7 +372,10 @@ def _refuse_no_effect(args, cfg) -> None:
             )
 
 
-def _read_config_file(path: str) -> dict:
+def _read_config_file(path: str | Path, *, _chain: tuple[Path, ...] = ()) -> dict:
+    """The ``env`` and ``train`` tables of a TOML/YAML config file. A file may start from another,
+    ``base = "OTHER.toml"`` (a path relative to the file): its tables are merged over the base's,
+    key by key and table by table (an array, e.g. the terrains, replaces the base's whole)."""
     p = Path(path)
     if not p.is_file():
         raise CliError(f"--config: config file {path!r} not found (or not a file)")
@@ -392,18 +395,42 @@ def _read_config_file(path: str) -> dict:
         raise CliError(
             f"--config: config file {p} must hold a mapping with 'env' and/or 'train' sections"
         )
-    unknown = set(data) - {"env", "train"}
+    unknown = set(data) - {"base", "env", "train"}
     if unknown:
         raise CliError(
             f"--config: config file {p} has unknown sections {sorted(map(str, unknown))}; "
-            "valid: env, train"
+            "valid: base, env, train"
         )
+    base = data.pop("base", None)
     for section, value in data.items():
         if value is not None and not isinstance(value, dict):
             raise CliError(
                 f"--config: section {section!r} of {p} must be a table of options; got {value!r}"
             )
-    return {k: v or {} for k, v in data.items()}
+    tables = {k: v or {} for k, v in data.items()}
+    if base is None:
+        return tables
+    if not isinstance(base, str) or not base:
+        raise CliError(f"--config: base in config file {p} must name a config file; got {base!r}")
+    chain = (*_chain, p)
+    base_path = p.parent / base
+    if not base_path.is_file():
+        raise CliError(f"--config: base {base!r} of config file {p} not found (no {base_path})")
+    if any(base_path.samefile(q) for q in chain):
+        raise CliError(
+            f"--config: base {base!r} of config file {p} is a cycle: "
+            + " -> ".join(map(str, (*chain, base_path)))
+        )
+    return _merged(_read_config_file(base_path, _chain=chain), tables)
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``over``'s keys replace ``base``'s; a table in both is merged the same way."""
+    out = dict(base)
+    for key, value in over.items():
+        both = isinstance(value, dict) and isinstance(base.get(key), dict)
+        out[key] = _merged(base[key], value) if both else value
+    return out
 
 
 def _train_env_defaults():
@@ -1103,8 +1130,9 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--config",
-        help="YAML or TOML file with 'env' and 'train' sections (e.g. examples/walk.toml); its "
-        "values replace the defaults shown here, and flags replace its values (default: none)",
+        help="YAML or TOML file with 'env' and 'train' sections (e.g. examples/walk.toml), "
+        "optionally 'base = OTHER' (a file it is merged over, table by table); its values replace "
+        "the defaults shown here, and flags replace its values (default: none)",
     )  # fmt: skip
     p.add_argument(
         "--total-steps", type=int, help=f"env steps (default {train_defaults.total_steps})"
