@@ -17,6 +17,7 @@ from lorm.robot.constants import HALF_PHASES, NUM_PHASES
 from lorm.robot.model import robot_checksum
 from lorm.robot.state import STATE_DIM
 from lorm.symmetry import mirror_free_joint, mirror_joints, mirror_state
+from lorm.utils import environment_versions
 
 ARRAYS = ("states", "actions", "qpos", "qvel")
 
@@ -117,6 +118,7 @@ def test_save_load_round_trip(tmp_path, ref):
     back = load_reference(path, expected_checksum=robot_checksum("webots"))
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(back, name), getattr(sym, name))
+    assert back.metadata.pop("written_with") == environment_versions()  # processor, versions
     assert back.metadata == dict(sym.metadata, format_version=FORMAT_VERSION)
     assert [p.name for p in path.parent.iterdir()] == ["ref.npz"]  # no temporary left behind
 

@@ -91,10 +91,15 @@ class ReferenceMotion:
 
 
 def write_reference_file(path: Path | str, arrays: dict, metadata: dict, version: int) -> Path:
-    """Write a reference ``.npz`` atomically: ``arrays`` and the JSON ``metadata`` stamped with
-    its format ``version`` (the file :func:`read_reference_file` reads)."""
+    """Write a reference ``.npz`` atomically (the file :func:`read_reference_file` reads):
+    ``arrays`` and the JSON ``metadata`` stamped with its format ``version`` and ``written_with``,
+    the versions and processor of the writer (:func:`lorm.utils.environment_versions`; a
+    recording repeats bit for bit on one kind of processor only). The files shipped before
+    2026-12-17 lack ``written_with``."""
+    from lorm.utils import environment_versions
+
     path = Path(path)
-    meta = dict(metadata, format_version=version)
+    meta = dict(metadata, format_version=version, written_with=environment_versions())
     with atomic_output(path, suffix=".npz") as tmp:
         np.savez_compressed(tmp, **arrays, metadata=np.array(json.dumps(meta, sort_keys=True)))
     return path
