@@ -30,7 +30,7 @@ train() {  # train() CONFIG RUN: start the run, or continue it
 for name in "${names[@]}"; do
   if [ "$name" = walk ]; then  # stage 1, whose export examples/walk.toml fine-tunes (init_from)
     train examples/walk-base.toml runs/walk-base
-    lorm export runs/walk-base --best walk-conditions --out runs/walk-base/selected-wc.zip
+    lorm export runs/walk-base --out runs/walk-base/selected-wc.zip  # its last: v12's pick
   fi
   train "examples/$name.toml" "runs/$name"
   lorm export "runs/$name" --best "${RULE[$name]}" --out "src/lorm/data/policies/$name.zip"

@@ -392,6 +392,40 @@ def test_a_step_size_held_until_decay_start_gives_the_constant_runs_policy_until
     assert b.policy.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5, rel=1e-9)
 
 
+def test_a_run_stopped_early_ends_with_the_longer_runs_checkpoint(tmp_path):
+    """With a constant step size nothing before the end depends on ``total_steps``: a run of N
+    samples ends with the policy and normalisation a run of 2N holds at its checkpoint N, with a
+    randomization curriculum (``ramp_steps``) longer than both. examples/walk-base.toml relies on
+    it: its 5.5M samples end with the checkpoint v12's 6.25M-sample run held at 5.5M."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from lorm.envs.config import RandomizationConfig, TerrainConfig
+
+    terrains = (TerrainConfig("plain"), TerrainConfig("slope-up", angle=0.1))
+    env = LormConfig(task="command", action_noise_std=0.01, max_episode_steps=100,
+                     randomization=RandomizationConfig(mass_scale=(0.9, 1.1), friction=(0.5, 1.5),
+                                                       terrains=terrains, ramp_steps=8192))  # fmt: skip
+    opts = dict(num_envs=8, n_steps=64, batch_size=512, checkpoint_every=1024, seed=6)
+    train(env, get_preset("fast", total_steps=2048, **opts), tmp_path / "short", quiet=True)
+    train(env, get_preset("fast", total_steps=4096, **opts), tmp_path / "long", quiet=True)
+
+    def at(folder, steps):
+        ckpt = checkpoints_dir(folder) / checkpoint_name(steps)
+        with np.load(ckpt / "obs_norm.npz") as z:
+            norm = {k: z[k] for k in z.files}
+        return PPO.load(ckpt / MODEL, device="cpu").policy.state_dict(), norm
+
+    assert latest_checkpoint(tmp_path / "short")[0] == 2048
+    (a, norm_a), (b, norm_b) = at(tmp_path / "short", 2048), at(tmp_path / "long", 2048)
+    for name in a:
+        assert torch.equal(a[name], b[name]), f"policy parameter {name} differs"
+    for key in norm_a:
+        np.testing.assert_array_equal(norm_a[key], norm_b[key])
+    final = at(tmp_path / "long", 4096)[0]
+    assert not all(torch.equal(a[k], final[k]) for k in a)  # the longer run went on learning
+
+
 def _fine_tune_opts(**extra):
     return get_preset("fast", num_envs=8, n_steps=64, batch_size=512, checkpoint_every=512,
                       seed=4, **extra)  # fmt: skip
