@@ -134,3 +134,20 @@ def test_walk_conditions_rule_scores_every_row(command_run):
         from lorm.export import check_rule
 
         check_rule("walk-conditions", LormConfig(task="fast"))
+
+
+def test_describe_names_the_policy_a_fine_tuning_started_from():
+    """A shipped policy by its name, any other file by its path as the run recorded it."""
+    from lorm.export import describe
+    from lorm.policies import SHIPPED_DIR
+
+    cfg = LormConfig(task="command")
+    shipped = {"policy": str(SHIPPED_DIR / "walk.zip"), "name": "walk", "steps": 5_500_928}
+    assert describe(cfg, 188_416, shipped).endswith(
+        ", fine-tuned 0.19M steps from walk (5.50M steps)"
+    )
+    file = dict(shipped, policy="runs/walk-base/selected-wc.zip", name="selected-wc")
+    assert describe(cfg, 188_416, file).endswith(
+        " from runs/walk-base/selected-wc.zip (5.50M steps)"
+    )
+    assert describe(cfg, 188_416).endswith(", 0.19M steps")

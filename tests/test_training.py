@@ -489,7 +489,8 @@ def test_a_fine_tuning_run_starts_near_its_policy_records_it_and_resumes_bit_ide
     meta = json.loads(export_run(tmp_path / "whole", tmp_path / "p.zip").with_suffix(".json")
                       .read_text())  # fmt: skip
     assert meta["provenance"]["init_from"] == record["init_from"]
-    assert meta["description"].endswith("fine-tuned 0.00M steps from policy (0.06M steps)")
+    # a file by its path (a shipped policy by its name: tests/test_export.py)
+    assert meta["description"].endswith(f"fine-tuned 0.00M steps from {source_path} (0.06M steps)")
 
     train(ENV, dataclasses.replace(tuned, total_steps=512), tmp_path / "parts", quiet=True)
     train(ENV, tuned, tmp_path / "parts", resume=True, quiet=True)  # from its own checkpoint

@@ -176,8 +176,13 @@ def describe(cfg: LormConfig, steps: int, init_from: dict | None = None) -> str:
         extras.append(f"pushes {p.force_x:g}/{p.force_y:g} N every {p.interval} steps")
     samples = f"{steps / 1e6:.2f}M steps"
     if init_from:
+        from lorm.policies import SHIPPED_DIR
+
         start = (init_from.get("steps") or 0) / 1e6
-        samples = f"fine-tuned {samples} from {init_from['name']} ({start:.2f}M steps)"
+        # a shipped policy by its name, any other file by its path as the run recorded it
+        source = Path(init_from["policy"])
+        source = init_from["name"] if source.parent == SHIPPED_DIR else source.as_posix()
+        samples = f"fine-tuned {samples} from {source} ({start:.2f}M steps)"
     return f"{what}, " + ", ".join(extras) + f", {samples}"
 
 
