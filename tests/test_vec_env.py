@@ -175,12 +175,13 @@ def test_get_state_set_state_continues_bit_identically(tmp_path):
     """A fresh env given a running env's state (through an .npz file, as a checkpoint holds it)
     takes the same next steps: simulation state, randomized model, commands, pushes, latency,
     observation noise and every generator."""
-    import tomllib
     from pathlib import Path
 
+    from lorm.cli import read_config_file
     from lorm.envs.config import config_from_dict
 
-    walk = tomllib.loads((Path(__file__).parents[1] / "examples/walk.toml").read_text())["env"]
+    # examples/walk.toml merged over its base, as lorm train reads it
+    walk = read_config_file(Path(__file__).parents[1] / "examples/walk.toml")["env"]
     walk.update(max_episode_steps=25)
     walk["randomization"]["ramp_steps"] = 100
     walk["command"].update(resample_min=5, resample_max=10)

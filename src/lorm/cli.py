@@ -372,7 +372,7 @@ def _refuse_no_effect(args, cfg) -> None:
             )
 
 
-def _read_config_file(path: str | Path, *, _chain: tuple[Path, ...] = ()) -> dict:
+def read_config_file(path: str | Path, *, _chain: tuple[Path, ...] = ()) -> dict:
     """The ``env`` and ``train`` tables of a TOML/YAML config file. A file may start from another,
     ``base = "OTHER.toml"`` (a path relative to the file): its tables are merged over the base's,
     key by key and table by table (an array, e.g. the terrains, replaces the base's whole)."""
@@ -421,7 +421,7 @@ def _read_config_file(path: str | Path, *, _chain: tuple[Path, ...] = ()) -> dic
             f"--config: base {base!r} of config file {p} is a cycle: "
             + " -> ".join(map(str, (*chain, base_path)))
         )
-    return _merged(_read_config_file(base_path, _chain=chain), tables)
+    return _merged(read_config_file(base_path, _chain=chain), tables)
 
 
 def _merged(base: dict, over: dict) -> dict:
@@ -473,7 +473,7 @@ def train_configs(args):
     _out_dir("--out", args.out)
     if args.resume and args.overwrite:
         raise CliError("--resume continues the run in --out, --overwrite deletes it: give one")
-    file_cfg = _read_config_file(args.config) if args.config else {}
+    file_cfg = read_config_file(args.config) if args.config else {}
     where = f"config file {args.config}" if args.config else "the run's saved settings"
     saved = _saved_run(Path(args.out)) if args.resume else None
     try:
