@@ -151,3 +151,30 @@ def test_precision_divergence_starts_together():
     summary = precision_divergence.main(["--steps", "8", "--seeds", "0"])
     assert len(summary["forward_distance_m"]) == 4
     assert summary["max_diff_float64_m"] < 1e-6 and summary["max_diff_float32_m"] < 1e-5
+
+
+def test_env_cost_changes_one_term_per_case_and_prints_every_case(capsys):
+    import env_cost
+
+    from lorm.envs.config import config_from_dict
+
+    config = config_from_dict(env_cost.read_config_file(env_cost.CONFIG)["env"])
+    variants = env_cost.cases(config)
+    assert variants["as trained"] is config
+    assert config.randomization.latency_max > 0 and config.pushes.force_x > 0
+    assert variants["no latency"].randomization.latency_max == 0.0
+    assert variants["no latency"].pushes == config.pushes
+    assert variants["no pushes"].pushes.force_x == variants["no pushes"].pushes.force_y == 0.0
+    assert variants["no pushes"].randomization == config.randomization
+    grounds = [t.name for t in config.randomization.terrains]
+    assert [n for n in variants if n.startswith("only ")] == [f"only {g}" for g in grounds]
+    assert variants["only uneven"].randomization.terrains == (config.randomization.terrains[-1],)
+    paper = variants["paper's setting"]
+    assert paper.randomization.terrains == () and paper.randomization.latency_max == 0.0
+    assert paper.command == config.command  # the task stays the commanded one
+
+    env_cost.main(["--num-envs", "4", "--threads", "1", "--seconds", "0.9", "--rounds", "1"])
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert list(summary["cases"]) == list(variants)
+    assert summary["cases"]["as trained"]["ratio"] == 1.0
+    assert all(c["control_steps_per_s"] > 0 for c in summary["cases"].values())
