@@ -31,6 +31,7 @@ import argparse
 import dataclasses
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -39,9 +40,13 @@ import torch
 
 from lorm.cli import read_config_file
 from lorm.envs.config import LormConfig, PushConfig, RandomizationConfig, config_from_dict
+from lorm.envs.core import observation_size
 from lorm.policies import load_policy
 from lorm.utils import cpu_model
 from lorm.vec import LormVecEnv
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from env_throughput import check_timing_args  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "examples" / "walk.toml"
 
@@ -97,16 +102,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds (default 8)")
     parser.add_argument("--policy", default="walk", help="policy driving the robots (default walk)")
     args = parser.parse_args(argv)
-    for name in ("num_envs", "threads", "rounds"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name.replace('_', '-')} must be >= 1; got {getattr(args, name)}")
-    if not args.seconds > 0:
-        parser.error(f"--seconds must be > 0; got {args.seconds}")
+    check_timing_args(parser, args, ("num_envs", "threads", "rounds"))
 
     config = config_from_dict(read_config_file(CONFIG)["env"])
+    try:
+        policy = load_policy(args.policy)
+    except (FileNotFoundError, ValueError) as err:
+        parser.error(f"--policy: {err}")
+    size = observation_size(config)
+    if policy.env_config.task != config.task or observation_size(policy.env_config) != size:
+        parser.error(f"--policy {args.policy!r}: needs a policy of task {config.task!r} with "
+                     f"{size} observations (the env of {CONFIG.name}); e.g. walk")  # fmt: skip
     # As in training's rollouts: one torch thread, else its idle threads spin beside the physics.
     torch.set_num_threads(1)
-    policy = load_policy(args.policy)
     runs = {
         name: Case(cfg, policy, args.num_envs, args.threads, seed=i)
         for i, (name, cfg) in enumerate(cases(config).items())

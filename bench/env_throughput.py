@@ -178,6 +178,16 @@ def single_env() -> Callable[[], None]:
     return step
 
 
+def check_timing_args(parser: argparse.ArgumentParser, args: argparse.Namespace,
+                      counts: tuple[str, ...]) -> None:  # fmt: skip
+    """One clear line and exit 2 for a count below 1 or a non-positive ``--seconds``."""
+    for name in counts:
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be >= 1; got {getattr(args, name)}")
+    if not args.seconds > 0:
+        parser.error(f"--seconds must be > 0; got {args.seconds}")
+
+
 def timed(step: Callable[[], None], per_call: int, seconds: float) -> float:
     """Control steps per second of ``step`` (each call = ``per_call`` control steps)."""
     step()  # warm caches after the other cases ran

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import SUBSTEPS, BatchedEnv, cpu_model, timed  # noqa: E402
+from env_throughput import SUBSTEPS, BatchedEnv, check_timing_args, cpu_model, timed  # noqa: E402
 
 PEER_ID = "Op3Joystick-v1"
 
@@ -86,11 +86,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=24.0, help="timed seconds per case")
     parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds (default 8)")
     args = parser.parse_args(argv)
-    for name in ("num_envs", "threads", "rounds"):
-        if getattr(args, name) < 1:
-            parser.error(f"--{name.replace('_', '-')} must be >= 1; got {getattr(args, name)}")
-    if not args.seconds > 0:
-        parser.error(f"--seconds must be > 0; got {args.seconds}")
+    check_timing_args(parser, args, ("num_envs", "threads", "rounds"))
     warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
     n, t, rounds = args.num_envs, args.threads, args.rounds
     slot = args.seconds / 3 / rounds

@@ -178,3 +178,24 @@ def test_env_cost_changes_one_term_per_case_and_prints_every_case(capsys):
     assert list(summary["cases"]) == list(variants)
     assert summary["cases"]["as trained"]["ratio"] == 1.0
     assert all(c["control_steps_per_s"] > 0 for c in summary["cases"].values())
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (
+            ["--policy", "nosuch"],
+            "--policy: policy 'nosuch' is neither a file nor a shipped policy",
+        ),
+        (["--policy", "fast-plain"], "--policy 'fast-plain': needs a policy of task 'command'"),
+        (["--rounds", "0"], "--rounds must be >= 1; got 0"),
+        (["--seconds", "-1"], "--seconds must be > 0; got -1.0"),
+    ],
+)
+def test_env_cost_refuses_bad_options_in_one_line(argv, says, capsys):
+    import env_cost
+
+    with pytest.raises(SystemExit) as exit_:
+        env_cost.main(argv)
+    assert exit_.value.code == 2
+    assert says in capsys.readouterr().err
