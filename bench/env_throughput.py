@@ -208,6 +208,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds (default 8)")
     parser.add_argument("--record", type=int, default=500, help="steps of (b) replayed in (a)")
     args = parser.parse_args(argv)
+    check_timing_args(parser, args, ("num_envs", "rounds", "record"))
     # SB3's VecEnv.__init__ looks for render_mode before LormVecEnv sets it; harmless here.
     warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined")
     n, rounds = args.num_envs, args.rounds

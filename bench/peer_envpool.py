@@ -83,7 +83,9 @@ def main(argv: list[str] | None = None) -> None:
         "--num-envs", type=int, default=32, help="simulations per side (default 32)"
     )
     parser.add_argument("--threads", type=int, default=2, help="threads per side (default 2)")
-    parser.add_argument("--seconds", type=float, default=24.0, help="timed seconds per case")
+    parser.add_argument(
+        "--seconds", type=float, default=24.0, help="timed seconds, all cases together (default 24)"
+    )
     parser.add_argument("--rounds", type=int, default=8, help="interleaved rounds (default 8)")
     args = parser.parse_args(argv)
     check_timing_args(parser, args, ("num_envs", "threads", "rounds"))

@@ -199,3 +199,10 @@ def test_env_cost_refuses_bad_options_in_one_line(argv, says, capsys):
         env_cost.main(argv)
     assert exit_.value.code == 2
     assert says in capsys.readouterr().err
+
+
+def test_env_throughput_refuses_a_bad_count_in_one_line(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        env_throughput.main(["--record", "0"])
+    assert exit_.value.code == 2
+    assert "--record must be >= 1; got 0" in capsys.readouterr().err
