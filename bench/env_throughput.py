@@ -180,11 +180,11 @@ def single_env() -> Callable[[], None]:
 
 def check_timing_args(parser: argparse.ArgumentParser, args: argparse.Namespace,
                       counts: tuple[str, ...]) -> None:  # fmt: skip
-    """One clear line and exit 2 for a count below 1 or a non-positive ``--seconds`` (if any)."""
+    """One clear line and exit 2 for a count below 1 or a non-positive ``--seconds``."""
     for name in counts:
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')} must be >= 1; got {getattr(args, name)}")
-    if hasattr(args, "seconds") and not args.seconds > 0:
+    if not args.seconds > 0:
         parser.error(f"--seconds must be > 0; got {args.seconds}")
 
 

@@ -206,27 +206,3 @@ def test_env_throughput_refuses_a_bad_count_in_one_line(capsys):
         env_throughput.main(["--record", "0"])
     assert exit_.value.code == 2
     assert "--record must be >= 1; got 0" in capsys.readouterr().err
-
-
-def test_ppo_update_bench_finds_both_optimizers_equal_and_prints_their_times(capsys):
-    import ppo_update
-
-    ppo_update.main(["--updates", "1", "--rounds", "1"])
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert summary["same_parameters"] is True  # foreach Adam and torch's default, bit for bit
-    assert set(summary["seconds_per_update"]) == {"foreach", "default"}
-    assert all(v > 0 for v in summary["seconds_per_update"].values())
-    assert summary["gradient_steps_per_update"] == 7 * 2048 // 256  # the tuned preset
-
-
-@pytest.mark.parametrize("argv, says", [
-    (["--rounds", "0"], "--rounds must be >= 1; got 0"),
-    (["--preset", "quick"], "--preset: invalid choice: 'quick'"),
-])  # fmt: skip
-def test_ppo_update_bench_refuses_bad_options_in_one_line(argv, says, capsys):
-    import ppo_update
-
-    with pytest.raises(SystemExit) as exit_:
-        ppo_update.main(argv)
-    assert exit_.value.code == 2
-    assert says in capsys.readouterr().err

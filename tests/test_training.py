@@ -520,35 +520,3 @@ def test_init_from_a_policy_unlike_the_run_is_refused_before_any_work(trained_ru
     for bad in ("", 3):
         with pytest.raises(ValueError, match="training option init_from must name a policy"):
             _fine_tune_opts(total_steps=512, init_from=bad)
-
-
-def test_the_update_uses_foreach_adam_which_matches_the_default_to_the_last_bit(trained_run):
-    """Training's Adam runs torch's foreach kernels (faster on small minibatches); its steps give
-    exactly the parameters of torch's one-tensor-at-a-time default, so switching changed no run."""
-    import torch
-    from stable_baselines3 import PPO
-
-    from lorm.training.train import ADAM_KWARGS
-
-    run, _, _ = trained_run
-    _, ckpt = latest_checkpoint(run)
-    model = PPO.load(ckpt / MODEL, device="cpu")
-    assert all(g["foreach"] is True for g in model.policy.optimizer.param_groups)
-
-    torch.manual_seed(0)
-    net = torch.nn.Sequential(torch.nn.Linear(71, 128), torch.nn.Tanh(), torch.nn.Linear(128, 12))
-    twin = torch.nn.Sequential(torch.nn.Linear(71, 128), torch.nn.Tanh(), torch.nn.Linear(128, 12))
-    twin.load_state_dict(net.state_dict())
-    start = net[0].weight.detach().clone()
-    fast = torch.optim.Adam(net.parameters(), lr=3e-4, eps=1e-5, **ADAM_KWARGS)
-    default = torch.optim.Adam(twin.parameters(), lr=3e-4, eps=1e-5, foreach=False)
-    x = torch.randn(256, 71)
-    for _ in range(50):
-        for module, opt in ((net, fast), (twin, default)):
-            opt.zero_grad()
-            module(x).pow(2).mean().backward()
-            torch.nn.utils.clip_grad_norm_(module.parameters(), 0.5)
-            opt.step()
-    for a, b in zip(net.parameters(), twin.parameters(), strict=True):
-        assert torch.equal(a, b)
-    assert not torch.equal(net[0].weight, start)  # the steps moved the parameters

@@ -48,12 +48,6 @@ from lorm.run_folder import (
 from lorm.training.presets import TrainConfig, learning_rate_schedule
 from lorm.utils import environment_versions, file_sha256
 
-# Adam over all parameter tensors at once (torch's "foreach" kernels) instead of torch's CPU default
-# of one tensor at a time: the same arithmetic element by element, so the same parameters to the
-# last bit (tests/test_training.py), in less time with small minibatches (`bench/ppo_update.py`;
-# docs/RESULTS.md "Training at the limit of the machine").
-ADAM_KWARGS = {"foreach": True}
-
 
 def _activation(name: str):
     import torch.nn as nn
@@ -73,23 +67,6 @@ def make_vec_env(env_cfg: LormConfig, cfg: TrainConfig):
     if cfg.normalize_obs:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=10.0, gamma=cfg.gamma)
     return venv
-
-
-def new_model(venv, cfg: TrainConfig, tensorboard: str | None = None, adam: dict | None = None):
-    """A fresh SB3 PPO of ``cfg``'s settings on ``venv`` (seeded; CPU). ``adam``: the optimizer's
-    keyword arguments, :data:`ADAM_KWARGS` unless given (``bench/ppo_update.py`` compares)."""
-    from stable_baselines3 import PPO
-
-    return PPO(
-        "MlpPolicy", venv,
-        n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-        learning_rate=learning_rate_schedule(cfg), clip_range=cfg.clip_range, gamma=cfg.gamma,
-        gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, max_grad_norm=cfg.max_grad_norm,
-        policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": _activation(cfg.activation),
-                       "log_std_init": cfg.log_std_init,
-                       "optimizer_kwargs": dict(ADAM_KWARGS if adam is None else adam)},
-        tensorboard_log=tensorboard, seed=cfg.seed, device="cpu", verbose=0,
-    )  # fmt: skip
 
 
 def _save_checkpoint(run_dir: Path, model, venv, steps: int, state: dict | None = None) -> Path:
@@ -619,7 +596,15 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
                 "not identically to an uninterrupted one"
             )
     else:
-        model = new_model(venv, cfg, tensorboard=str(tensorboard_dir(run_dir)))
+        model = PPO(
+            "MlpPolicy", venv,
+            n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+            learning_rate=learning_rate_schedule(cfg), clip_range=cfg.clip_range, gamma=cfg.gamma,
+            gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, max_grad_norm=cfg.max_grad_norm,
+            policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": _activation(cfg.activation),
+                           "log_std_init": cfg.log_std_init},
+            tensorboard_log=str(tensorboard_dir(run_dir)), seed=cfg.seed, device="cpu", verbose=0,
+        )  # fmt: skip
         if start is not None:
             start_from_policy(model, venv, start)
     remaining = cfg.total_steps - start_steps
