@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -42,11 +41,10 @@ from lorm.cli import read_config_file
 from lorm.envs.config import LormConfig, PushConfig, RandomizationConfig, config_from_dict
 from lorm.envs.core import observation_size
 from lorm.policies import load_policy
-from lorm.utils import cpu_model
 from lorm.vec import LormVecEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import check_timing_args  # noqa: E402
+from env_throughput import check_timing_args, machine_line  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "examples" / "walk.toml"
 
@@ -137,8 +135,7 @@ def main(argv: list[str] | None = None) -> None:
         }
         for name, v in sps.items()
     }
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"machine: {os.cpu_count()} CPUs, {cpu_model()}; load average (1 min) {load:.2f}")
+    print(machine_line())
     print(f"{CONFIG.name}'s env, {args.num_envs} simulations, {args.threads} threads, driven by "
           f"{args.policy}; {args.rounds} interleaved rounds of {slot:.2f} s per case\n")  # fmt: skip
     print(

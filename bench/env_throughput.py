@@ -188,6 +188,12 @@ def check_timing_args(parser: argparse.ArgumentParser, args: argparse.Namespace,
         parser.error(f"--seconds must be > 0; got {args.seconds}")
 
 
+def machine_line() -> str:
+    """What the bench ran on: CPUs, processor and the 1-minute load average (printed first)."""
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    return f"machine: {os.cpu_count()} CPUs, {cpu_model()}; load average (1 min) {load:.2f}"
+
+
 def timed(step: Callable[[], None], per_call: int, seconds: float) -> float:
     """Control steps per second of ``step`` (each call = ``per_call`` control steps)."""
     step()  # warm caches after the other cases ran
@@ -240,8 +246,7 @@ def main(argv: list[str] | None = None) -> None:
         "env": "(b) batched env: LormVecEnv, zero actions",
         "single": "(c) single env: LormEnv, zero actions",
     }
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"machine: {os.cpu_count()} CPUs, {cpu_model()}; load average (1 min) {load:.2f}")
+    print(machine_line())
     print(
         f"{rounds} interleaved rounds of {slot:g} s per case; 1 control step = 8 x 4 ms; "
         f"(a) replays {len(groups)} recorded steps of (b) ({resets} resets), bit-identical: "

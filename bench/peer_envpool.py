@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import warnings
 from pathlib import Path
@@ -40,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import SUBSTEPS, BatchedEnv, check_timing_args, cpu_model, timed  # noqa: E402
+from env_throughput import SUBSTEPS, BatchedEnv, check_timing_args, machine_line, timed  # noqa: E402
 
 PEER_ID = "Op3Joystick-v1"
 
@@ -111,8 +110,7 @@ def main(argv: list[str] | None = None) -> None:
         for kind in ("zero", "random")
     }
 
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"machine: {os.cpu_count()} CPUs, {cpu_model()}; load average (1 min) {load:.2f}")
+    print(machine_line())
     print(
         f"{n} simulations and {t} threads per side; {rounds} interleaved rounds of {slot:g} s per "
         f"case; EnvPool {peers['zero'].version} {PEER_ID}: control step {peers['zero'].ctrl_dt * 1e3:g}"
