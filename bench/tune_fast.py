@@ -14,6 +14,10 @@ settings it picks can be checked on others: ``bench/time_to_speed.py --seeds 3``
     pip install -e '.[tune]'
     PYTHONPATH=src python bench/tune_fast.py --trials 16 --budget-s 150 --storage runs/tune.db
 
+``--space v2 --first tuned-v1`` is the second study (docs/TUNING.md "The second study"): around
+the first study's best (the preset ``tuned-v1``, its first trial), with GAE's lambda, shorter
+rollouts and smaller minibatches added; its best is the preset ``tuned``.
+
 The study is kept in --storage (SQLite), so an interrupted study continues where it stopped when
 the command is run again. The last line printed is one JSON object: the best trial's number,
 value and settings, the default preset's settings, and every trial (state, value, settings,
@@ -32,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from time_to_speed import THRESHOLDS, run_seed  # noqa: E402
 
 from lorm.training import get_preset  # noqa: E402
+from lorm.training.presets import PRESETS  # noqa: E402
 
 TARGET = THRESHOLDS[-1]  # [m/s] the paper's fast walk (Table 4)
 SHORTFALL_PENALTY = 1000.0  # [s per m/s] below the target at the end of the budget
@@ -43,8 +48,8 @@ ROLLOUTS = {  # simulations x steps per simulation between updates
 }
 
 
-def suggest(trial) -> dict:
-    """The search space (the default preset's values are inside every range)."""
+def suggest_v1(trial) -> dict:
+    """The first study's search space (the default preset's values are inside every range)."""
     num_envs, n_steps = ROLLOUTS[trial.suggest_categorical("rollout", list(ROLLOUTS))]
     samples = num_envs * n_steps
     minibatches = trial.suggest_categorical("minibatches", [1, 2, 4, 8])
@@ -59,6 +64,51 @@ def suggest(trial) -> dict:
         "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0),
         "net_arch": trial.suggest_categorical("net_arch", ["64,64", "128,128", "256,256"]),
     }
+
+
+ROLLOUTS_V2 = {**ROLLOUTS, "32x32": (32, 32), "64x32": (64, 32)}
+
+
+def suggest_v2(trial) -> dict:
+    """The second study's search space: ``tuned-v1``'s values inside every range (and the
+    study's best, ``tuned``), plus
+    GAE's lambda, rollouts of 1,024 samples and minibatches down to a sixteenth of the rollout."""
+    num_envs, n_steps = ROLLOUTS_V2[trial.suggest_categorical("rollout", list(ROLLOUTS_V2))]
+    samples = num_envs * n_steps
+    minibatches = trial.suggest_categorical("minibatches", [2, 4, 8, 16])
+    return {
+        "num_envs": num_envs,
+        "n_steps": n_steps,
+        "batch_size": samples // minibatches,
+        "n_epochs": trial.suggest_int("n_epochs", 2, 10),
+        "learning_rate": trial.suggest_float("learning_rate", 5e-5, 2e-3, log=True),
+        "clip_range": trial.suggest_float("clip_range", 0.1, 0.5),
+        "gamma": trial.suggest_categorical("gamma", [0.97, 0.98, 0.99]),
+        "gae_lambda": trial.suggest_float("gae_lambda", 0.85, 0.99),
+        "log_std_init": trial.suggest_float("log_std_init", -2.5, -0.5),
+        "net_arch": trial.suggest_categorical("net_arch", ["64,64", "128,128", "256,256"]),
+    }
+
+
+SPACES = {"v1": suggest_v1, "v2": suggest_v2}
+
+
+def preset_params(name: str, space: str) -> dict:
+    """The trial parameters that give preset ``name`` in ``space`` (the study's first trial)."""
+    p = get_preset(name)
+    params = {
+        "rollout": f"{p.num_envs}x{p.n_steps}",
+        "minibatches": p.num_envs * p.n_steps // p.batch_size,
+        "n_epochs": p.n_epochs,
+        "learning_rate": p.learning_rate,
+        "clip_range": p.clip_range,
+        "gamma": p.gamma,
+        "log_std_init": p.log_std_init,
+        "net_arch": ",".join(str(n) for n in p.net_arch),
+    }
+    if space == "v2":
+        params["gae_lambda"] = p.gae_lambda
+    return params
 
 
 def to_overrides(params: dict) -> dict:
@@ -79,7 +129,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=100, help="training seed of trial 0 (+1 per trial)")  # fmt: skip
     parser.add_argument("--storage", default=None, help="SQLite file that keeps the study")
     parser.add_argument("--name", default="fast-preset", help="study name in the storage")
+    parser.add_argument("--space", default="v1", choices=sorted(SPACES), help="search space (default v1, the first study's)")  # fmt: skip
+    parser.add_argument("--first", default="fast", choices=tuple(PRESETS), help="preset run as the first trial (default fast)")  # fmt: skip
     args = parser.parse_args(argv)
+    suggest = SPACES[args.space]
     if args.trials < 1 or not args.budget_s > 0 or args.checkpoint_every < 1 or args.seed < 0:
         parser.error("--trials, --budget-s and --checkpoint-every must be positive, --seed >= 0")
     storage = f"sqlite:///{Path(args.storage).resolve()}" if args.storage else None
@@ -91,20 +144,8 @@ def main(argv: list[str] | None = None) -> None:
         sampler=optuna.samplers.TPESampler(seed=args.seed, n_startup_trials=6),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=0),
     )
-    if not study.trials:  # the default preset is the first trial, the baseline to beat
-        default = get_preset("fast")
-        study.enqueue_trial(
-            {
-                "rollout": f"{default.num_envs}x{default.n_steps}",
-                "minibatches": default.num_envs * default.n_steps // default.batch_size,
-                "n_epochs": default.n_epochs,
-                "learning_rate": default.learning_rate,
-                "clip_range": default.clip_range,
-                "gamma": default.gamma,
-                "log_std_init": default.log_std_init,
-                "net_arch": ",".join(str(n) for n in default.net_arch),
-            }
-        )
+    if not study.trials:  # a preset is the first trial, the baseline to beat
+        study.enqueue_trial(preset_params(args.first, args.space))
 
     def objective(trial) -> float:
         overrides = to_overrides(suggest(trial))

@@ -112,6 +112,22 @@ def test_tune_fast_starts_from_the_default_preset_and_keeps_the_study(tmp_path, 
     assert second["trials"][0] == trial
 
 
+def test_tune_fast_second_space_starts_from_the_first_studys_preset(tmp_path, capsys):
+    pytest.importorskip("optuna", reason="optuna is in the test extra: pip install -e '.[test]'")
+    import tune_fast
+
+    from lorm.training import get_preset
+
+    args = ["--trials", "1", "--budget-s", "0.1", "--checkpoint-every", "2048", "--space", "v2"]
+    tune_fast.main([*args, "--first", "tuned-v1", "--storage", str(tmp_path / "study.db")])
+    best = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["best_params"]
+    tuned = get_preset("tuned-v1")
+    for name in ("num_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "clip_range",
+                 "gamma", "gae_lambda", "log_std_init"):  # fmt: skip
+        assert best[name] == getattr(tuned, name), name
+    assert tuple(best["net_arch"]) == tuned.net_arch
+
+
 def test_peer_bench_steps_envpool_and_prints_the_ratio(capsys):
     pytest.importorskip("envpool", reason="the peer is an extra: pip install -e '.[peer]'")
     import peer_envpool

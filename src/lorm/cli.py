@@ -1125,8 +1125,8 @@ def build_parser() -> argparse.ArgumentParser:
     env_options(p, train_env)
     p.add_argument(
         "--preset", choices=tuple(PRESETS),
-        help="fast: ours for 2 cores; paper: Table 1; tuned: the Optuna study of docs/TUNING.md "
-        f"(default {TrainConfig.preset})",
+        help="fast: ours for 2 cores; paper: Table 1; tuned: the second Optuna study of "
+        f"docs/TUNING.md; tuned-v1: its first (default {TrainConfig.preset})",
     )  # fmt: skip
     p.add_argument(
         "--config",

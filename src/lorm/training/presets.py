@@ -176,12 +176,28 @@ PRESETS: dict[str, TrainConfig] = {
         log_std_init=0.0,
         normalize_obs=True,
     ),  # fmt: skip
-    # The Optuna study of docs/TUNING.md (bench/tune_fast.py, trial 4, tuned on seeds 100-115):
-    # many small gradient steps (minibatches of 256, 7 epochs) and a shorter horizon (gamma 0.98).
-    # Task fast reaches 0.488 m/s in a median of 105 s instead of fast's 294 s (seeds 0-2, one
-    # machine). Opt-in: the shipped policies and the experiments were trained with "fast".
+    # The second Optuna study of docs/TUNING.md (bench/tune_fast.py --space v2, trial 20, tuned on
+    # seeds 200-229): short rollouts (32 x 32), minibatches of 128, 5 epochs, a shorter horizon
+    # (gamma 0.97, GAE lambda 0.875) and 256 x 256 networks. Task fast reaches 0.488 m/s in a median
+    # of 68 s against tuned-v1's 92 s (seeds 0-2, one machine, 2026-12-19). Opt-in: the shipped
+    # policies and the experiments were trained with "fast".
     "tuned": TrainConfig(
         preset="tuned",
+        num_envs=32,
+        n_steps=32,
+        batch_size=128,
+        n_epochs=5,
+        learning_rate=0.00012258442653411957,  # the trial's values, unrounded
+        clip_range=0.30271633542967674,
+        gamma=0.97,
+        gae_lambda=0.8754703004082245,
+        log_std_init=-1.4045440796593198,
+        net_arch=(256, 256),
+    ),  # fmt: skip
+    # The first study (trial 4, seeds 100-115), `tuned` from 2026-12-15 to 2026-12-19 (run v16):
+    # minibatches of 256, 7 epochs, gamma 0.98; 105 s to 0.488 m/s on the Intel Xeon.
+    "tuned-v1": TrainConfig(
+        preset="tuned-v1",
         num_envs=32,
         n_steps=64,
         batch_size=256,
