@@ -90,7 +90,30 @@ def suggest_v2(trial) -> dict:
     }
 
 
-SPACES = {"v1": suggest_v1, "v2": suggest_v2}
+ROLLOUTS_V3 = {"32x32": (32, 32), "16x64": (16, 64), "64x16": (64, 16), "16x32": (16, 32)}
+
+
+def suggest_v3(trial) -> dict:
+    """The third study's search space: narrowed around the second study's four fastest trials
+    (rollouts of 1,024 samples, gamma 0.97-0.98, lambda 0.85-0.88), with rollouts of 512."""
+    num_envs, n_steps = ROLLOUTS_V3[trial.suggest_categorical("rollout", list(ROLLOUTS_V3))]
+    samples = num_envs * n_steps
+    minibatches = trial.suggest_categorical("minibatches", [4, 8, 16])
+    return {
+        "num_envs": num_envs,
+        "n_steps": n_steps,
+        "batch_size": samples // minibatches,
+        "n_epochs": trial.suggest_int("n_epochs", 2, 8),
+        "learning_rate": trial.suggest_float("learning_rate", 6e-5, 4e-4, log=True),
+        "clip_range": trial.suggest_float("clip_range", 0.2, 0.4),
+        "gamma": trial.suggest_categorical("gamma", [0.96, 0.97, 0.98]),
+        "gae_lambda": trial.suggest_float("gae_lambda", 0.8, 0.93),
+        "log_std_init": trial.suggest_float("log_std_init", -1.9, -1.0),
+        "net_arch": trial.suggest_categorical("net_arch", ["128,128", "256,256"]),
+    }
+
+
+SPACES = {"v1": suggest_v1, "v2": suggest_v2, "v3": suggest_v3}
 
 
 def preset_params(name: str, space: str) -> dict:
@@ -106,7 +129,7 @@ def preset_params(name: str, space: str) -> dict:
         "log_std_init": p.log_std_init,
         "net_arch": ",".join(str(n) for n in p.net_arch),
     }
-    if space == "v2":
+    if space != "v1":
         params["gae_lambda"] = p.gae_lambda
     return params
 
