@@ -30,6 +30,7 @@ import argparse
 import json
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -40,80 +41,67 @@ from lorm.training.presets import PRESETS  # noqa: E402
 
 TARGET = THRESHOLDS[-1]  # [m/s] the paper's fast walk (Table 4)
 SHORTFALL_PENALTY = 1000.0  # [s per m/s] below the target at the end of the budget
-ROLLOUTS = {  # simulations x steps per simulation between updates
-    "32x64": (32, 64),
-    "32x128": (32, 128),
-    "64x64": (64, 64),
-    "16x128": (16, 128),
-}
+ROLLOUTS = {  # name -> (simulations, steps per simulation between updates)
+    "32x64": (32, 64), "32x128": (32, 128), "64x64": (64, 64), "16x128": (16, 128),
+    "32x32": (32, 32), "64x32": (64, 32), "16x64": (16, 64), "64x16": (64, 16), "16x32": (16, 32),
+}  # fmt: skip
 
 
-def suggest_v1(trial) -> dict:
-    """The first study's search space (the default preset's values are inside every range)."""
-    num_envs, n_steps = ROLLOUTS[trial.suggest_categorical("rollout", list(ROLLOUTS))]
-    samples = num_envs * n_steps
-    minibatches = trial.suggest_categorical("minibatches", [1, 2, 4, 8])
-    return {
+@dataclass(frozen=True)
+class Space:
+    """One study's search space: the choices and ranges of each PPO setting."""
+
+    rollouts: tuple[str, ...]  # keys of ROLLOUTS
+    minibatches: tuple[int, ...]  # minibatches per update (batch_size = rollout samples / this)
+    n_epochs: tuple[int, int]
+    learning_rate: tuple[float, float]  # sampled on a log scale
+    clip_range: tuple[float, float]
+    gamma: tuple[float, ...]
+    gae_lambda: tuple[float, float] | None  # None: the preset's 0.95, not searched
+    log_std_init: tuple[float, float]
+    net_arch: tuple[str, ...]
+
+
+SPACES = {
+    # The first study's (the default preset's values are inside every range).
+    "v1": Space(
+        ("32x64", "32x128", "64x64", "16x128"), (1, 2, 4, 8), (2, 10), (1e-4, 3e-3), (0.1, 0.4),
+        (0.98, 0.99, 0.995), None, (-2.0, 0.0), ("64,64", "128,128", "256,256"),
+    ),
+    # The second study's: tuned-v1's values inside every range (and its best, tuned), plus GAE's
+    # lambda, rollouts of 1,024 samples and minibatches down to a sixteenth of the rollout.
+    "v2": Space(
+        ("32x64", "32x128", "64x64", "16x128", "32x32", "64x32"), (2, 4, 8, 16), (2, 10),
+        (5e-5, 2e-3), (0.1, 0.5), (0.97, 0.98, 0.99), (0.85, 0.99), (-2.5, -0.5),
+        ("64,64", "128,128", "256,256"),
+    ),
+    # The third study's: narrowed around the second study's four fastest trials (rollouts of
+    # 1,024 samples, gamma 0.97-0.98, lambda 0.85-0.88), with rollouts of 512.
+    "v3": Space(
+        ("32x32", "16x64", "64x16", "16x32"), (4, 8, 16), (2, 8), (6e-5, 4e-4), (0.2, 0.4),
+        (0.96, 0.97, 0.98), (0.8, 0.93), (-1.9, -1.0), ("128,128", "256,256"),
+    ),
+}  # fmt: skip
+
+
+def suggest(trial, space: Space) -> dict:
+    """The trial's settings (training-config fields) drawn from ``space``."""
+    num_envs, n_steps = ROLLOUTS[trial.suggest_categorical("rollout", list(space.rollouts))]
+    minibatches = trial.suggest_categorical("minibatches", list(space.minibatches))
+    out = {
         "num_envs": num_envs,
         "n_steps": n_steps,
-        "batch_size": samples // minibatches,
-        "n_epochs": trial.suggest_int("n_epochs", 2, 10),
-        "learning_rate": trial.suggest_float("learning_rate", 1e-4, 3e-3, log=True),
-        "clip_range": trial.suggest_float("clip_range", 0.1, 0.4),
-        "gamma": trial.suggest_categorical("gamma", [0.98, 0.99, 0.995]),
-        "log_std_init": trial.suggest_float("log_std_init", -2.0, 0.0),
-        "net_arch": trial.suggest_categorical("net_arch", ["64,64", "128,128", "256,256"]),
+        "batch_size": num_envs * n_steps // minibatches,
+        "n_epochs": trial.suggest_int("n_epochs", *space.n_epochs),
+        "learning_rate": trial.suggest_float("learning_rate", *space.learning_rate, log=True),
+        "clip_range": trial.suggest_float("clip_range", *space.clip_range),
+        "gamma": trial.suggest_categorical("gamma", list(space.gamma)),
     }
-
-
-ROLLOUTS_V2 = {**ROLLOUTS, "32x32": (32, 32), "64x32": (64, 32)}
-
-
-def suggest_v2(trial) -> dict:
-    """The second study's search space: ``tuned-v1``'s values inside every range (and the
-    study's best, ``tuned``), plus
-    GAE's lambda, rollouts of 1,024 samples and minibatches down to a sixteenth of the rollout."""
-    num_envs, n_steps = ROLLOUTS_V2[trial.suggest_categorical("rollout", list(ROLLOUTS_V2))]
-    samples = num_envs * n_steps
-    minibatches = trial.suggest_categorical("minibatches", [2, 4, 8, 16])
-    return {
-        "num_envs": num_envs,
-        "n_steps": n_steps,
-        "batch_size": samples // minibatches,
-        "n_epochs": trial.suggest_int("n_epochs", 2, 10),
-        "learning_rate": trial.suggest_float("learning_rate", 5e-5, 2e-3, log=True),
-        "clip_range": trial.suggest_float("clip_range", 0.1, 0.5),
-        "gamma": trial.suggest_categorical("gamma", [0.97, 0.98, 0.99]),
-        "gae_lambda": trial.suggest_float("gae_lambda", 0.85, 0.99),
-        "log_std_init": trial.suggest_float("log_std_init", -2.5, -0.5),
-        "net_arch": trial.suggest_categorical("net_arch", ["64,64", "128,128", "256,256"]),
-    }
-
-
-ROLLOUTS_V3 = {"32x32": (32, 32), "16x64": (16, 64), "64x16": (64, 16), "16x32": (16, 32)}
-
-
-def suggest_v3(trial) -> dict:
-    """The third study's search space: narrowed around the second study's four fastest trials
-    (rollouts of 1,024 samples, gamma 0.97-0.98, lambda 0.85-0.88), with rollouts of 512."""
-    num_envs, n_steps = ROLLOUTS_V3[trial.suggest_categorical("rollout", list(ROLLOUTS_V3))]
-    samples = num_envs * n_steps
-    minibatches = trial.suggest_categorical("minibatches", [4, 8, 16])
-    return {
-        "num_envs": num_envs,
-        "n_steps": n_steps,
-        "batch_size": samples // minibatches,
-        "n_epochs": trial.suggest_int("n_epochs", 2, 8),
-        "learning_rate": trial.suggest_float("learning_rate", 6e-5, 4e-4, log=True),
-        "clip_range": trial.suggest_float("clip_range", 0.2, 0.4),
-        "gamma": trial.suggest_categorical("gamma", [0.96, 0.97, 0.98]),
-        "gae_lambda": trial.suggest_float("gae_lambda", 0.8, 0.93),
-        "log_std_init": trial.suggest_float("log_std_init", -1.9, -1.0),
-        "net_arch": trial.suggest_categorical("net_arch", ["128,128", "256,256"]),
-    }
-
-
-SPACES = {"v1": suggest_v1, "v2": suggest_v2, "v3": suggest_v3}
+    if space.gae_lambda is not None:
+        out["gae_lambda"] = trial.suggest_float("gae_lambda", *space.gae_lambda)
+    out["log_std_init"] = trial.suggest_float("log_std_init", *space.log_std_init)
+    out["net_arch"] = trial.suggest_categorical("net_arch", list(space.net_arch))
+    return out
 
 
 def preset_params(name: str, space: str) -> dict:
@@ -129,7 +117,7 @@ def preset_params(name: str, space: str) -> dict:
         "log_std_init": p.log_std_init,
         "net_arch": ",".join(str(n) for n in p.net_arch),
     }
-    if space != "v1":
+    if SPACES[space].gae_lambda is not None:
         params["gae_lambda"] = p.gae_lambda
     return params
 
@@ -155,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--space", default="v1", choices=sorted(SPACES), help="search space (default v1, the first study's)")  # fmt: skip
     parser.add_argument("--first", default="fast", choices=tuple(PRESETS), help="preset run as the first trial (default fast)")  # fmt: skip
     args = parser.parse_args(argv)
-    suggest = SPACES[args.space]
+    space = SPACES[args.space]
     if args.trials < 1 or not args.budget_s > 0 or args.checkpoint_every < 1 or args.seed < 0:
         parser.error("--trials, --budget-s and --checkpoint-every must be positive, --seed >= 0")
     storage = f"sqlite:///{Path(args.storage).resolve()}" if args.storage else None
@@ -171,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
         study.enqueue_trial(preset_params(args.first, args.space))
 
     def objective(trial) -> float:
-        overrides = to_overrides(suggest(trial))
+        overrides = to_overrides(suggest(trial, space))
         seed = args.seed + trial.number
 
         def report(steps: int, train_s: float, best: float) -> bool:
@@ -222,7 +210,7 @@ def main(argv: list[str] | None = None) -> None:
             {
                 "best_trial": best.number if best else None,
                 "best_value_s": best.value if best else None,
-                "best_params": to_overrides(suggest(optuna.trial.FixedTrial(best.params)))
+                "best_params": to_overrides(suggest(optuna.trial.FixedTrial(best.params), space))
                 if best
                 else None,
                 "budget_s": args.budget_s,
