@@ -104,7 +104,7 @@ def suggest(trial, space: Space) -> dict:
     return out
 
 
-def preset_params(name: str, space: str) -> dict:
+def preset_params(name: str, space: Space) -> dict:
     """The trial parameters that give preset ``name`` in ``space`` (the study's first trial)."""
     p = get_preset(name)
     params = {
@@ -117,9 +117,20 @@ def preset_params(name: str, space: str) -> dict:
         "log_std_init": p.log_std_init,
         "net_arch": ",".join(str(n) for n in p.net_arch),
     }
-    if SPACES[space].gae_lambda is not None:
+    if space.gae_lambda is not None:
         params["gae_lambda"] = p.gae_lambda
     return params
+
+
+def outside(params: dict, space: Space) -> list[str]:
+    """The parameters of ``params`` (as preset_params gives them) that ``space`` cannot draw."""
+    out = []
+    for key, value in params.items():
+        allowed = getattr(space, "rollouts" if key == "rollout" else key)
+        ranged = key in ("n_epochs", "learning_rate", "clip_range", "gae_lambda", "log_std_init")
+        if (not allowed[0] <= value <= allowed[1]) if ranged else value not in allowed:
+            out.append(f"{key} {value} (space: {', '.join(map(str, allowed))})")
+    return out
 
 
 def to_overrides(params: dict) -> dict:
@@ -144,6 +155,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--first", default="fast", choices=tuple(PRESETS), help="preset run as the first trial (default fast)")  # fmt: skip
     args = parser.parse_args(argv)
     space = SPACES[args.space]
+    first = preset_params(args.first, space)
+    if outside(first, space):
+        parser.error(f"--first {args.first}: the preset is outside --space {args.space}: "
+                     f"{'; '.join(outside(first, space))}")  # fmt: skip
     if args.trials < 1 or not args.budget_s > 0 or args.checkpoint_every < 1 or args.seed < 0:
         parser.error("--trials, --budget-s and --checkpoint-every must be positive, --seed >= 0")
     storage = f"sqlite:///{Path(args.storage).resolve()}" if args.storage else None
@@ -156,7 +171,7 @@ def main(argv: list[str] | None = None) -> None:
         pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=0),
     )
     if not study.trials:  # a preset is the first trial, the baseline to beat
-        study.enqueue_trial(preset_params(args.first, args.space))
+        study.enqueue_trial(first)
 
     def objective(trial) -> float:
         overrides = to_overrides(suggest(trial, space))

@@ -128,6 +128,19 @@ def test_tune_fast_second_space_starts_from_the_first_studys_preset(tmp_path, ca
     assert tuple(best["net_arch"]) == tuned.net_arch
 
 
+def test_tune_fast_refuses_a_first_preset_outside_the_space(tmp_path, capsys):
+    pytest.importorskip("optuna", reason="optuna is in the test extra: pip install -e '.[test]'")
+    import tune_fast
+
+    storage = tmp_path / "study.db"
+    with pytest.raises(SystemExit) as exc:
+        tune_fast.main(["--space", "v1", "--first", "tuned", "--storage", str(storage)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--first tuned: the preset is outside --space v1: rollout 32x32" in err
+    assert not storage.exists()  # refused before any study is made
+
+
 def test_peer_bench_steps_envpool_and_prints_the_ratio(capsys):
     pytest.importorskip("envpool", reason="the peer is an extra: pip install -e '.[peer]'")
     import peer_envpool
