@@ -19,25 +19,31 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from lorm.evaluation.metrics import compute_metrics
 from lorm.evaluation.runner import evaluation_config, run_episodes
-from lorm.policies import load_policy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, policy_option, positive  # noqa: E402
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policies", nargs="+")
     ap.add_argument("--commands", type=float, nargs="+", default=[0.1, 0.2, 0.3, 0.4, 0.6])
     ap.add_argument("--seeds", type=int, nargs="+", default=[100, 101, 102])
     ap.add_argument("--steps", type=int, default=1440)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    at_least(ap, args, seeds=0, steps=1)
+    positive(ap, args, "commands")
+    policies = {name: policy_option(ap, "policies", name, task="command") for name in args.policies}
     commands = [(v, 0.0, 0.0) for v in args.commands] + [(0.2, 0.0, 0.3)]
     rows = []
-    for name in args.policies:
-        policy = load_policy(name)
+    for name, policy in policies.items():
         for c in commands:
             cmd = dataclasses.replace(policy.env_config.command, fixed=c, schedule=())
             cfg = evaluation_config(policy.env_config, command=cmd)

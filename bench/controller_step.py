@@ -22,6 +22,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import json  # noqa: E402
+import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -31,6 +32,9 @@ import numpy as np  # noqa: E402
 from lorm.controller import Controller  # noqa: E402
 from lorm.robot.constants import CONTROL_DT  # noqa: E402
 from lorm.utils import cpu_model  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least  # noqa: E402
 
 BACKENDS = ("onnxruntime", "numpy")
 
@@ -85,9 +89,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--episode", type=int, default=1440, help="steps of the recorded episode")
     parser.add_argument("--core", type=int, help="CPU core to pin to (default: the first allowed)")
     args = parser.parse_args(argv)
+    at_least(parser, args, steps=1, warmup=0, episode=1)
+    if args.onnx is not None and not Path(args.onnx).is_file():
+        parser.error(f"--onnx: no such file {args.onnx!r} (an ONNX file written by lorm export)")
 
     pinned = hasattr(os, "sched_setaffinity")
     allowed = os.sched_getaffinity(0) if pinned else None
+    if pinned and args.core is not None and args.core not in allowed:
+        parser.error(f"--core {args.core}: not a core this process may run on; allowed: "
+                     f"{', '.join(map(str, sorted(allowed)))}")  # fmt: skip
     core = (args.core if args.core is not None else min(allowed)) if pinned else None
     try:
         if pinned:

@@ -40,11 +40,11 @@ import torch
 from lorm.cli import read_config_file
 from lorm.envs.config import LormConfig, PushConfig, RandomizationConfig, config_from_dict
 from lorm.envs.core import observation_size
-from lorm.policies import load_policy
 from lorm.vec import LormVecEnv
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import check_timing_args, machine_line  # noqa: E402
+from bench_args import check_timing_args, policy_option  # noqa: E402
+from env_throughput import machine_line  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[1] / "examples" / "walk.toml"
 
@@ -103,10 +103,7 @@ def main(argv: list[str] | None = None) -> None:
     check_timing_args(parser, args, ("num_envs", "threads", "rounds"))
 
     config = config_from_dict(read_config_file(CONFIG)["env"])
-    try:
-        policy = load_policy(args.policy)
-    except (FileNotFoundError, ValueError) as err:
-        parser.error(f"--policy: {err}")
+    policy = policy_option(parser, "--policy", args.policy)
     size = observation_size(config)
     if policy.env_config.task != config.task or observation_size(policy.env_config) != size:
         parser.error(f"--policy {args.policy!r}: needs a policy of task {config.task!r} with "

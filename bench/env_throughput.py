@@ -37,9 +37,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import mujoco
 import mujoco.batch
@@ -51,6 +53,9 @@ from lorm.gait import WalkingEngine
 from lorm.robot.model import build_model, pose_on_ground
 from lorm.utils import cpu_model
 from lorm.vec import LormVecEnv
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import check_timing_args  # noqa: E402
 
 SUBSTEPS = 8
 NO_STAGE = mujoco.mjtStage.mjSTAGE_NONE
@@ -176,16 +181,6 @@ def single_env() -> Callable[[], None]:
             env.reset()
 
     return step
-
-
-def check_timing_args(parser: argparse.ArgumentParser, args: argparse.Namespace,
-                      counts: tuple[str, ...]) -> None:  # fmt: skip
-    """One clear line and exit 2 for a count below 1 or a non-positive ``--seconds``."""
-    for name in counts:
-        if getattr(args, name) < 1:
-            parser.error(f"--{name.replace('_', '-')} must be >= 1; got {getattr(args, name)}")
-    if not args.seconds > 0:
-        parser.error(f"--seconds must be > 0; got {args.seconds}")
 
 
 def machine_line() -> str:

@@ -15,13 +15,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
 
 from lorm.evaluation.engine import evaluate_engine
 from lorm.evaluation.metrics import aggregate, compute_metrics
 from lorm.evaluation.runner import run_episode
 from lorm.experiments.registry import ROBUSTNESS_CONDITIONS
 from lorm.experiments.runner import condition_config
-from lorm.policies import load_policy, shipped_policies
+from lorm.policies import shipped_policies
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, policy_option  # noqa: E402
 
 CONDITIONS = {c.label: c for c in ROBUSTNESS_CONDITIONS}
 
@@ -42,7 +47,7 @@ def _row(name: str, condition: str, metrics: list[dict]) -> dict:
     }  # fmt: skip
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -53,7 +58,11 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=10)
     parser.add_argument("--steps", type=int, default=1440)
     parser.add_argument("--conditions", nargs="*", choices=list(CONDITIONS), help="default: all")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    at_least(parser, args, seeds=1, first_seed=0, steps=1)
+    policies = [
+        policy_option(parser, "--policies", name) for name in args.policies or shipped_policies()
+    ]
     conditions = args.conditions or list(CONDITIONS)
     rows = []
     for condition in conditions:
@@ -66,8 +75,7 @@ def main() -> None:
                     [compute_metrics(evaluate_engine(env["terrain"], steps=args.steps))],
                 )
             )
-    for name in args.policies or list(shipped_policies()):
-        policy = load_policy(name)
+    for policy in policies:
         for condition in conditions:
             cfg = condition_config(policy.env_config, CONDITIONS[condition])
             metrics = [

@@ -24,6 +24,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from lorm.envs.core import NUM_PHASES
 from lorm.evaluation.walk_conditions import (
@@ -32,11 +33,13 @@ from lorm.evaluation.walk_conditions import (
     markdown_table,
     walk_score,
 )
-from lorm.policies import load_policy
 from lorm.viz.plots import plot_command_tracking
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, policy_option  # noqa: E402
 
-def main() -> None:
+
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", default="walk")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -45,11 +48,9 @@ def main() -> None:
     ap.add_argument("--plot", default=None, help="schedule plot (PNG; default: none)")
     ap.add_argument("--every-phase", action="store_true",
                     help=f"run each seed from each of the {NUM_PHASES} reference phases")  # fmt: skip
-    args = ap.parse_args()
-    if min(args.seeds) < 0:
-        ap.error(f"--seeds: seeds are integers >= 0; got {' '.join(map(str, args.seeds))}")
-
-    policy = load_policy(args.policy)
+    args = ap.parse_args(argv)
+    at_least(ap, args, seeds=0, steps=1)
+    policy = policy_option(ap, "--policy", args.policy, task="command")
     seeds, phases = tuple(args.seeds), None
     if args.every_phase:
         seeds = tuple(s for s in args.seeds for _ in range(NUM_PHASES))

@@ -34,6 +34,9 @@ import numpy as np
 from lorm.policies import load_policy
 from lorm.run_folder import latest_checkpoint, policy_path, read_progress
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least  # noqa: E402
+
 ARGS = ["--num-envs", "8", "--checkpoint-every", "1024", "--max-episode-steps", "100",
         "--total-steps", "8192", "--quiet", "--seed", "1"]  # fmt: skip
 
@@ -49,11 +52,12 @@ def _params(path: Path) -> np.ndarray:
     return np.concatenate([p.detach().numpy().ravel() for p in policy.model.policy.parameters()])
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0, help="seed of the kill times")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    at_least(ap, args, runs=1, seed=0)
     rng = random.Random(args.seed)
     root = Path(tempfile.mkdtemp(prefix="kill-resume-"))
     start = time.perf_counter()

@@ -39,7 +39,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import SUBSTEPS, BatchedEnv, check_timing_args, machine_line, timed  # noqa: E402
+from bench_args import check_timing_args  # noqa: E402
+from env_throughput import SUBSTEPS, BatchedEnv, machine_line, timed  # noqa: E402
 
 PEER_ID = "Op3Joystick-v1"
 

@@ -18,9 +18,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, policy_option  # noqa: E402
 
 
 def forward_passes(policy) -> dict:
@@ -65,15 +70,15 @@ def main(argv=None) -> dict:
 
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import evaluation_config, run_episode
-    from lorm.policies import load_policy
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", default="fast-plain")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 3])
     ap.add_argument("--steps", type=int, default=1440)
     args = ap.parse_args(argv)
+    at_least(ap, args, seeds=0, steps=1)
+    policy = policy_option(ap, "--policy", args.policy)
     torch.set_num_threads(1)
-    policy = load_policy(args.policy)
     passes = forward_passes(policy)
     cfg = evaluation_config(policy.env_config)
     start = time.perf_counter()

@@ -18,14 +18,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from lorm.envs.config import PushConfig
 from lorm.evaluation.metrics import compute_metrics
 from lorm.evaluation.runner import evaluation_config, run_episode
-from lorm.policies import load_policy, shipped_policies
+from lorm.policies import shipped_policies
 from lorm.terrain import TerrainConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, policy_option, positive  # noqa: E402
 
 DIRECTIONS = {"+x (forward)": (1.0, 0.0), "-x (backward)": (-1.0, 0.0),
               "+y (left)": (0.0, 1.0), "-y (right)": (0.0, -1.0)}  # fmt: skip
@@ -43,7 +48,7 @@ def withstands(
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -56,11 +61,15 @@ def main() -> None:
     parser.add_argument(
         "--duration", type=int, default=8, help="control steps of 32 ms per push (default 8)"
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    at_least(parser, args, seeds=1, steps=1, duration=1)
+    positive(parser, args, "step", "max_x", "max_y")
+    policies = [
+        policy_option(parser, "--policies", name) for name in args.policies or shipped_policies()
+    ]
     seeds = list(range(10, 10 + args.seeds))
     rows = []
-    for name in args.policies or list(shipped_policies()):
-        policy = load_policy(name)
+    for policy in policies:
         row = {"policy": policy.name}
         for label, (ux, uy) in DIRECTIONS.items():
             limit = args.max_x if ux else args.max_y

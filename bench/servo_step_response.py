@@ -26,6 +26,7 @@ Usage:  PYTHONPATH=src python bench/servo_step_response.py [--png docs/img/servo
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -41,6 +42,9 @@ from lorm.robot.model import DEFAULT_TIMESTEP, build_model, pose_on_ground, scen
 from lorm.robot.servo import SERVO_MODELS, get_servo_model
 from lorm.terrain import TerrainConfig, build_terrain
 from lorm.viz.plots import plot_step_responses
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least  # noqa: E402
 
 STEPS = (("LegLowerR", 0.2), ("ShoulderR", 0.5))  # joint, target step [rad]
 HOLD_S = 1.0  # standing before the step [s]
@@ -199,6 +203,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=1440, help="control steps of the walk")
     parser.add_argument("--no-timestep", action="store_true", help="skip the timestep comparison")
     args = parser.parse_args(argv)
+    at_least(parser, args, steps=1)
 
     rows, curves = [], {}
     for servo in SERVO_MODELS:

@@ -28,7 +28,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -39,8 +41,10 @@ from lorm.evaluation.metrics import (
     start_frame_positions,
 )
 from lorm.evaluation.runner import evaluation_config, run_episodes
-from lorm.policies import load_policy
 from lorm.robot.constants import NUM_PHASES
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, policy_option  # noqa: E402
 
 
 def decompose(rollout) -> dict:
@@ -84,14 +88,15 @@ def summary(rows: list[dict]) -> dict:
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", default="fast-plain")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(20)))
     ap.add_argument("--steps", type=int, default=1440)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    at_least(ap, args, seeds=0, steps=1)
+    policy = policy_option(ap, "--policy", args.policy)
     t0 = time.perf_counter()
-    policy = load_policy(args.policy)
     cfg = evaluation_config(policy.env_config)
     episodes = run_episodes(policy, cfg, args.steps, args.seeds, label=args.policy)
     rows = [decompose(rollout) for rollout, _ in episodes]

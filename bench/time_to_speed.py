@@ -36,6 +36,9 @@ from lorm.run_folder import latest_checkpoint
 from lorm.training import get_preset, train
 from lorm.training.presets import PRESETS
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, positive  # noqa: E402
+
 THRESHOLDS = (0.3, 0.488)  # [m/s] the second is the paper's fast walk (Table 4)
 
 
@@ -120,11 +123,50 @@ def _median(values):
     return statistics.median(values) if values else None
 
 
-def main() -> None:
+def parse_overrides(items: list[str], preset: str) -> dict:
+    """``--set FIELD=VALUE ...`` as training-preset overrides, each value of its field's type
+    (``net_arch=64,64``; integers also as ``1e5``; ``learning_rate_end=none``). Raises ValueError
+    with one line naming the item, for a malformed item, an unknown field or a bad value."""
+    base = get_preset(preset)
+    fields = [f.name for f in dataclasses.fields(base) if f.name not in ("preset", "extra")]
+    overrides: dict = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key or not text:
+            raise ValueError(f"--set {item!r}: expected FIELD=VALUE, e.g. --set num_envs=64")
+        if key not in fields:
+            raise ValueError(f"--set {item!r}: unknown field {key!r}; valid: {', '.join(fields)}")
+        default = getattr(base, key)
+        try:
+            if isinstance(default, tuple):  # net_arch=64,64
+                value = tuple(int(v) for v in text.split(","))
+            elif isinstance(default, bool):
+                if text.lower() not in ("true", "false"):
+                    raise ValueError
+                value = text.lower() == "true"
+            elif isinstance(default, int):
+                number = float(text)
+                if not number.is_integer():
+                    raise ValueError
+                value = int(number)
+            elif isinstance(default, str):
+                value = text
+            elif text.lower() == "none":  # a field that may be None (learning_rate_end, ...)
+                value = None
+            else:
+                value = float(text)
+        except ValueError:
+            kind = type(default).__name__ if default is not None else "a number or none"
+            raise ValueError(f"--set {item!r}: {key} takes {kind}; got {text!r}") from None
+        overrides[key] = value
+    return overrides
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--seeds", type=int, default=1, help="seeds 0, 1, ... (default 1)")
     parser.add_argument("--preset", default="fast", choices=tuple(PRESETS))
     parser.add_argument("--budget-minutes", type=float, default=18.0, help="training time per seed")
     parser.add_argument("--checkpoint-every", type=int, default=200_000)
@@ -133,17 +175,17 @@ def main() -> None:
         "--set", nargs="*", default=[], metavar="FIELD=VALUE",
         help="override training preset fields, e.g. --set num_envs=64 n_steps=64 net_arch=64,64",
     )  # fmt: skip
-    args = parser.parse_args()
-    overrides = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        default = getattr(get_preset(args.preset), key)
-        if isinstance(default, tuple):  # net_arch=64,64
-            overrides[key] = tuple(int(v) for v in value.split(","))
-        else:
-            overrides[key] = type(default)(
-                float(value) if "." in value or "e" in value else int(value)
-            )
+    args = parser.parse_args(argv)
+    at_least(parser, args, seeds=1, checkpoint_every=1)
+    positive(parser, args, "budget_minutes")
+    try:
+        overrides = parse_overrides(args.set, args.preset)
+    except ValueError as err:
+        parser.error(str(err))
+    try:  # the whole training config (e.g. batch_size dividing the rollout), before any training
+        get_preset(args.preset, checkpoint_every=args.checkpoint_every, **overrides)
+    except ValueError as err:
+        parser.error(f"--set {' '.join(args.set)}: {err}")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out) if args.out else Path(tmp)
         results = [

@@ -235,3 +235,77 @@ def test_env_throughput_refuses_a_bad_count_in_one_line(capsys):
         env_throughput.main(["--record", "0"])
     assert exit_.value.code == 2
     assert "--record must be >= 1; got 0" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "says"),
+    [
+        (["--seeds", "0"], "--seeds must be >= 1; got 0"),
+        (["--budget-minutes", "-1"], "--budget-minutes must be > 0; got -1.0"),
+        (["--checkpoint-every", "0"], "--checkpoint-every must be >= 1; got 0"),
+        (["--set", "num_envs"], "--set 'num_envs': expected FIELD=VALUE"),
+        (["--set", "foo=1"], "--set 'foo=1': unknown field 'foo'; valid: total_steps, num_envs"),
+        (["--set", "num_envs=2.5"], "--set 'num_envs=2.5': num_envs takes int; got '2.5'"),
+        (["--set", "normalize_obs=yes"], "normalize_obs takes bool; got 'yes'"),
+        (["--set", "batch_size=1000"], "--set batch_size=1000: num_envs × n_steps (4096)"),
+    ],
+)
+def test_time_to_speed_refuses_bad_input_in_one_line(argv, says, capsys):
+    """Before any training: exit 2 and one line naming the option, the value and what is valid."""
+    import time_to_speed
+
+    with pytest.raises(SystemExit) as exit_info:
+        time_to_speed.main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert says in err[-1], err[-1]
+
+
+def test_time_to_speed_parses_each_field_as_its_type():
+    import time_to_speed
+
+    got = time_to_speed.parse_overrides(
+        ["num_envs=64", "total_steps=1e5", "net_arch=64,64", "learning_rate=3e-4",
+         "normalize_obs=false", "learning_rate_end=none", "activation=relu"],
+        "fast",
+    )  # fmt: skip
+    assert got == {
+        "num_envs": 64, "total_steps": 100_000, "net_arch": (64, 64), "learning_rate": 3e-4,
+        "normalize_obs": False, "learning_rate_end": None, "activation": "relu",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("bench", "argv", "says"),
+    [
+        ("evaluate_walk", ["--steps", "0"], "--steps must be >= 1; got 0"),
+        ("evaluate_walk", ["--seeds", "0", "-1"], "--seeds must be >= 0; got 0 -1"),
+        ("evaluate_walk", ["--policy", "nope"], "--policy: policy 'nope' is neither a file nor"),
+        ("evaluate_walk", ["--policy", "fast-plain"], "a policy of task 'fast'; this bench needs"),
+        ("command_tracking", ["walk", "--commands", "0.1", "0"], "--commands must be > 0"),
+        ("command_tracking", ["track-0.313"], "policies 'track-0.313': a policy of task 'track'"),
+        ("evaluate_policies", ["--seeds", "0"], "--seeds must be >= 1; got 0"),
+        ("evaluate_policies", ["--policies", "x.zip"], "--policies: policy 'x.zip' is neither"),
+        ("straightness", ["--steps", "-5"], "--steps must be >= 1; got -5"),
+        ("push_resistance", ["--step", "0"], "--step must be > 0; got 0.0"),
+        ("push_resistance", ["--max-x", "inf"], "--max-x must be > 0; got inf"),
+        ("kill_resume", ["--runs", "0"], "--runs must be >= 1; got 0"),
+        ("precision_divergence", ["--policy", "nope"], "--policy: policy 'nope' is neither"),
+        ("servo_step_response", ["--steps", "0"], "--steps must be >= 1; got 0"),
+        ("controller_step", ["--warmup", "-1"], "--warmup must be >= 0; got -1"),
+        ("controller_step", ["--onnx", "missing.onnx"], "--onnx: no such file 'missing.onnx'"),
+        ("env_cost", ["--policy", "fast-plain"], "--policy 'fast-plain': needs a policy of task"),
+        ("env_throughput", ["--seconds", "0"], "--seconds must be > 0; got 0.0"),
+    ],
+)
+def test_benches_refuse_bad_input_in_one_line(bench, argv, says, capsys):
+    """Every bench checks its options before any work: exit 2 and one line that names the option
+    as written, the value and what is valid (bench/bench_args.py)."""
+    import importlib
+
+    module = importlib.import_module(bench)
+    with pytest.raises(SystemExit) as exit_info:
+        module.main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert says in err[-1], err[-1]
