@@ -209,58 +209,6 @@ def test_env_cost_changes_one_term_per_case_and_prints_every_case(capsys):
     assert all(c["control_steps_per_s"] > 0 for c in summary["cases"].values())
 
 
-@pytest.mark.parametrize(
-    "argv, says",
-    [
-        (
-            ["--policy", "nosuch"],
-            "--policy: policy 'nosuch' is neither a file nor a shipped policy",
-        ),
-        (["--policy", "fast-plain"], "--policy 'fast-plain': needs a policy of task 'command'"),
-        (["--rounds", "0"], "--rounds must be >= 1; got 0"),
-        (["--seconds", "-1"], "--seconds must be > 0; got -1.0"),
-    ],
-)
-def test_env_cost_refuses_bad_options_in_one_line(argv, says, capsys):
-    import env_cost
-
-    with pytest.raises(SystemExit) as exit_:
-        env_cost.main(argv)
-    assert exit_.value.code == 2
-    assert says in capsys.readouterr().err
-
-
-def test_env_throughput_refuses_a_bad_count_in_one_line(capsys):
-    with pytest.raises(SystemExit) as exit_:
-        env_throughput.main(["--record", "0"])
-    assert exit_.value.code == 2
-    assert "--record must be >= 1; got 0" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize(
-    ("argv", "says"),
-    [
-        (["--seeds", "0"], "--seeds must be >= 1; got 0"),
-        (["--budget-minutes", "-1"], "--budget-minutes must be > 0; got -1.0"),
-        (["--checkpoint-every", "0"], "--checkpoint-every must be >= 1; got 0"),
-        (["--set", "num_envs"], "--set 'num_envs': expected FIELD=VALUE"),
-        (["--set", "foo=1"], "--set 'foo=1': unknown field 'foo'; valid: total_steps, num_envs"),
-        (["--set", "num_envs=2.5"], "--set 'num_envs=2.5': num_envs takes int; got '2.5'"),
-        (["--set", "normalize_obs=yes"], "normalize_obs takes bool; got 'yes'"),
-        (["--set", "batch_size=1000"], "--set batch_size=1000: num_envs × n_steps (4096)"),
-    ],
-)
-def test_time_to_speed_refuses_bad_input_in_one_line(argv, says, capsys):
-    """Before any training: exit 2 and one line naming the option, the value and what is valid."""
-    import time_to_speed
-
-    with pytest.raises(SystemExit) as exit_info:
-        time_to_speed.main(argv)
-    assert exit_info.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert says in err[-1], err[-1]
-
-
 def test_time_to_speed_parses_each_field_as_its_type():
     import time_to_speed
 
@@ -294,8 +242,20 @@ def test_time_to_speed_parses_each_field_as_its_type():
         ("servo_step_response", ["--steps", "0"], "--steps must be >= 1; got 0"),
         ("controller_step", ["--warmup", "-1"], "--warmup must be >= 0; got -1"),
         ("controller_step", ["--onnx", "missing.onnx"], "--onnx: no such file 'missing.onnx'"),
+        ("env_cost", ["--policy", "nosuch"], "--policy: policy 'nosuch' is neither a file nor a"),
         ("env_cost", ["--policy", "fast-plain"], "--policy 'fast-plain': needs a policy of task"),
+        ("env_cost", ["--rounds", "0"], "--rounds must be >= 1; got 0"),
+        ("env_cost", ["--seconds", "-1"], "--seconds must be > 0; got -1.0"),
         ("env_throughput", ["--seconds", "0"], "--seconds must be > 0; got 0.0"),
+        ("env_throughput", ["--record", "0"], "--record must be >= 1; got 0"),
+        ("time_to_speed", ["--seeds", "0"], "--seeds must be >= 1; got 0"),
+        ("time_to_speed", ["--budget-minutes", "-1"], "--budget-minutes must be > 0; got -1.0"),
+        ("time_to_speed", ["--checkpoint-every", "0"], "--checkpoint-every must be >= 1; got 0"),
+        ("time_to_speed", ["--set", "num_envs"], "--set 'num_envs': expected FIELD=VALUE"),
+        ("time_to_speed", ["--set", "foo=1"], "--set 'foo=1': unknown field 'foo'; valid: total_"),
+        ("time_to_speed", ["--set", "num_envs=2.5"], "num_envs takes int; got '2.5'"),
+        ("time_to_speed", ["--set", "normalize_obs=yes"], "normalize_obs takes bool; got 'yes'"),
+        ("time_to_speed", ["--set", "batch_size=1000"], "batch_size=1000: num_envs × n_steps"),
     ],
 )
 def test_benches_refuse_bad_input_in_one_line(bench, argv, says, capsys):
