@@ -128,36 +128,41 @@ def parse_overrides(items: list[str], preset: str) -> dict:
     (``net_arch=64,64``; integers also as ``1e5``; ``learning_rate_end=none``). Raises ValueError
     with one line naming the item, for a malformed item, an unknown field or a bad value."""
     base = get_preset(preset)
-    fields = [f.name for f in dataclasses.fields(base) if f.name not in ("preset", "extra")]
+    types = {
+        f.name: str(f.type) for f in dataclasses.fields(base) if f.name not in ("preset", "extra")
+    }
     overrides: dict = {}
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or not key or not text:
             raise ValueError(f"--set {item!r}: expected FIELD=VALUE, e.g. --set num_envs=64")
-        if key not in fields:
-            raise ValueError(f"--set {item!r}: unknown field {key!r}; valid: {', '.join(fields)}")
-        default = getattr(base, key)
+        if key not in types:
+            raise ValueError(f"--set {item!r}: unknown field {key!r}; valid: {', '.join(types)}")
+        kind = types[key]
         try:
-            if isinstance(default, tuple):  # net_arch=64,64
+            if "None" in kind and text.lower() == "none":  # learning_rate_end, init_from
+                value = None
+            elif kind.startswith("tuple"):  # net_arch=64,64
                 value = tuple(int(v) for v in text.split(","))
-            elif isinstance(default, bool):
+            elif kind.startswith("bool"):
                 if text.lower() not in ("true", "false"):
                     raise ValueError
                 value = text.lower() == "true"
-            elif isinstance(default, int):
+            elif kind.startswith("int"):
                 number = float(text)
                 if not number.is_integer():
                     raise ValueError
                 value = int(number)
-            elif isinstance(default, str):
-                value = text
-            elif text.lower() == "none":  # a field that may be None (learning_rate_end, ...)
-                value = None
-            else:
+            elif kind.startswith("float"):
                 value = float(text)
+            else:  # str
+                value = text
         except ValueError:
-            kind = type(default).__name__ if default is not None else "a number or none"
-            raise ValueError(f"--set {item!r}: {key} takes {kind}; got {text!r}") from None
+            shown = {"tuple": "integers separated by commas", "bool": "true or false",
+                     "int": "an integer", "float": "a number", "float | None": "a number or none"}  # fmt: skip
+            raise ValueError(
+                f"--set {item!r}: {key} takes {shown.get(kind.split('[')[0], kind)}; got {text!r}"
+            ) from None
         overrides[key] = value
     return overrides
 
@@ -166,7 +171,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--seeds", type=int, default=1, help="seeds 0, 1, ... (default 1)")
+    parser.add_argument(
+        "--seeds", type=int, default=1, help="how many seeds: 0, 1, ... (default 1)"
+    )
     parser.add_argument("--preset", default="fast", choices=tuple(PRESETS))
     parser.add_argument("--budget-minutes", type=float, default=18.0, help="training time per seed")
     parser.add_argument("--checkpoint-every", type=int, default=200_000)

@@ -214,12 +214,13 @@ def test_time_to_speed_parses_each_field_as_its_type():
 
     got = time_to_speed.parse_overrides(
         ["num_envs=64", "total_steps=1e5", "net_arch=64,64", "learning_rate=3e-4",
-         "normalize_obs=false", "learning_rate_end=none", "activation=relu"],
+         "normalize_obs=false", "learning_rate_end=none", "activation=relu", "init_from=runs/a"],
         "fast",
     )  # fmt: skip
     assert got == {
         "num_envs": 64, "total_steps": 100_000, "net_arch": (64, 64), "learning_rate": 3e-4,
         "normalize_obs": False, "learning_rate_end": None, "activation": "relu",
+        "init_from": "runs/a",
     }  # fmt: skip
 
 
@@ -253,9 +254,15 @@ def test_time_to_speed_parses_each_field_as_its_type():
         ("time_to_speed", ["--checkpoint-every", "0"], "--checkpoint-every must be >= 1; got 0"),
         ("time_to_speed", ["--set", "num_envs"], "--set 'num_envs': expected FIELD=VALUE"),
         ("time_to_speed", ["--set", "foo=1"], "--set 'foo=1': unknown field 'foo'; valid: total_"),
-        ("time_to_speed", ["--set", "num_envs=2.5"], "num_envs takes int; got '2.5'"),
-        ("time_to_speed", ["--set", "normalize_obs=yes"], "normalize_obs takes bool; got 'yes'"),
+        ("time_to_speed", ["--set", "num_envs=2.5"], "num_envs takes an integer; got '2.5'"),
+        (
+            "time_to_speed",
+            ["--set", "normalize_obs=yes"],
+            "normalize_obs takes true or false; got 'yes'",
+        ),
         ("time_to_speed", ["--set", "batch_size=1000"], "batch_size=1000: num_envs × n_steps"),
+        ("time_to_speed", ["--set", "net_arch=64,x"], "net_arch takes integers separated by"),
+        ("time_to_speed", ["--set", "gamma=high"], "--set 'gamma=high': gamma takes a number; got"),
     ],
 )
 def test_benches_refuse_bad_input_in_one_line(bench, argv, says, capsys):
