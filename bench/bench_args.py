@@ -22,8 +22,6 @@ def at_least(parser: argparse.ArgumentParser, args: argparse.Namespace, **lowest
     """Each named option (an integer, or a list of them) is at least its lowest value."""
     for name, lo in lowest.items():
         value = getattr(args, name)
-        if value is None:
-            continue
         values = value if isinstance(value, list | tuple) else [value]
         if any(v < lo for v in values):
             parser.error(f"{_flag(name)} must be >= {lo}; got {_shown(value)}")

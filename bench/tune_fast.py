@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_args import at_least, positive  # noqa: E402
 from time_to_speed import THRESHOLDS, run_seed  # noqa: E402
 
 from lorm.training import get_preset  # noqa: E402
@@ -154,13 +155,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--space", default="v1", choices=sorted(SPACES), help="search space (default v1, the first study's)")  # fmt: skip
     parser.add_argument("--first", default="fast", choices=tuple(PRESETS), help="preset run as the first trial (default fast)")  # fmt: skip
     args = parser.parse_args(argv)
+    at_least(parser, args, trials=1, checkpoint_every=1, seed=0)
+    positive(parser, args, "budget_s")
     space = SPACES[args.space]
     first = preset_params(args.first, space)
     if outside(first, space):
         parser.error(f"--first {args.first}: the preset is outside --space {args.space}: "
                      f"{'; '.join(outside(first, space))}")  # fmt: skip
-    if args.trials < 1 or not args.budget_s > 0 or args.checkpoint_every < 1 or args.seed < 0:
-        parser.error("--trials, --budget-s and --checkpoint-every must be positive, --seed >= 0")
     storage = f"sqlite:///{Path(args.storage).resolve()}" if args.storage else None
     study = optuna.create_study(
         study_name=args.name,

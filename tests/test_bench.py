@@ -250,6 +250,8 @@ def test_time_to_speed_parses_each_field_as_its_type():
         ("env_throughput", ["--seconds", "0"], "--seconds must be > 0; got 0.0"),
         ("env_throughput", ["--record", "0"], "--record must be >= 1; got 0"),
         ("time_to_speed", ["--seeds", "0"], "--seeds must be >= 1; got 0"),
+        ("tune_fast", ["--trials", "0"], "--trials must be >= 1; got 0"),
+        ("tune_fast", ["--budget-s", "nan"], "--budget-s must be > 0; got nan"),
         ("time_to_speed", ["--budget-minutes", "-1"], "--budget-minutes must be > 0; got -1.0"),
         ("time_to_speed", ["--checkpoint-every", "0"], "--checkpoint-every must be >= 1; got 0"),
         ("time_to_speed", ["--set", "num_envs"], "--set 'num_envs': expected FIELD=VALUE"),
@@ -270,6 +272,10 @@ def test_benches_refuse_bad_input_in_one_line(bench, argv, says, capsys):
     as written, the value and what is valid (bench/bench_args.py)."""
     import importlib
 
+    if bench == "tune_fast":
+        pytest.importorskip(
+            "optuna", reason="optuna is in the test extra: pip install -e '.[test]'"
+        )
     module = importlib.import_module(bench)
     with pytest.raises(SystemExit) as exit_info:
         module.main(argv)
