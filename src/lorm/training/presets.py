@@ -33,6 +33,9 @@ class TrainConfig:
     # (the Gaussian's log std included) and its observation normalisation (fine-tuning). Its task,
     # observation size and network shape must be this run's; the optimizer starts afresh.
     init_from: str | None = None
+    # None: a fine-tuning keeps the initial policy's log std. A number: every action's log std is
+    # set to it before the first rollout (the exploration noise of the fine-tuning; needs init_from).
+    init_log_std: float | None = None
     clip_range: float = 0.2
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -118,6 +121,14 @@ class TrainConfig:
         in_range("ent_coef", 0.0, 1.0)
         in_range("max_grad_norm", 0.0, 1e3, lo_open=True)
         in_range("log_std_init", -20.0, 5.0)
+        if self.init_log_std is not None:
+            in_range("init_log_std", -20.0, 5.0)
+            if self.init_from is None:
+                raise ValueError(
+                    "training option init_log_std sets a fine-tuning's log std and needs init_from "
+                    f"(the policy to fine-tune); got init_log_std = {self.init_log_std!r} and no "
+                    "init_from"
+                )
         if (
             not isinstance(self.net_arch, tuple | list)
             or not self.net_arch

@@ -205,11 +205,16 @@ def initial_policy(env_cfg: LormConfig, cfg: TrainConfig, where: str | None = No
     return policy
 
 
-def start_from_policy(model, venv, policy) -> None:
-    """Load ``policy``'s networks (and log std) into ``model`` and its observation normalisation
-    into ``venv``: the running statistics continue as if they had seen the policy's training
-    samples (its ``train.steps``)."""
+def start_from_policy(model, venv, policy, log_std: float | None = None) -> None:
+    """Load ``policy``'s networks (and log std, or ``log_std`` on every action where given) into
+    ``model`` and its observation normalisation into ``venv``: the running statistics continue as
+    if they had seen the policy's training samples (its ``train.steps``)."""
+    import torch
+
     model.policy.load_state_dict(policy.model.policy.state_dict())
+    if log_std is not None:
+        with torch.no_grad():
+            model.policy.log_std.fill_(log_std)
     norm, _, _ = _wrappers(venv)
     if norm is not None:
         stats = policy.meta["obs_norm"]
@@ -606,7 +611,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
             tensorboard_log=str(tensorboard_dir(run_dir)), seed=cfg.seed, device="cpu", verbose=0,
         )  # fmt: skip
         if start is not None:
-            start_from_policy(model, venv, start)
+            start_from_policy(model, venv, start, cfg.init_log_std)
     remaining = cfg.total_steps - start_steps
     if remaining > 0:
         callback = ProgressCallback(
