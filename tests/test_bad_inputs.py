@@ -255,6 +255,16 @@ CONFIG_CASES = [
         "[train]\ntotal_steps = 5000\nlearning_rate_end = 1e-5\nlearning_rate_decay_start = 5000\n",
         "learning_rate_decay_start must be an integer in [0, 4999]",
     ),
+    (
+        "c.toml",
+        "[train]\ninit_log_std = -2.3\n",
+        "init_log_std sets a fine-tuning's log std and needs init_from",
+    ),
+    (
+        "c.toml",
+        '[train]\ninit_from = "walk"\ninit_log_std = 9\n',
+        "init_log_std must be in [-20.0, 5.0]",
+    ),
     ("c.toml", "[train]\nmax_grad_norm = 0\n", "max_grad_norm"),
     ("c.toml", '[train]\nactivation = "sigmoid"\n', "activation"),
     ("c.toml", '[train]\nnormalize_obs = "yes"\n', "normalize_obs must be true or false"),

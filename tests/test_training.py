@@ -457,6 +457,10 @@ def test_init_from_loads_the_policys_networks_and_normalisation(trained_run):
     mine, _ = model.predict(venv.normalize_obs(venv.get_original_obs()), deterministic=True)
     np.testing.assert_allclose(mine, source(venv.get_original_obs()), atol=1e-6)
     assert obs.shape == venv.get_original_obs().shape
+    start_from_policy(model, venv, source, log_std=-2.5)  # init_log_std: only the log std changes
+    changed = model.policy.state_dict()
+    assert torch.equal(changed["log_std"], torch.full_like(theirs["log_std"], -2.5))
+    assert all(torch.equal(changed[k], theirs[k]) for k in theirs if k != "log_std")
     venv.close()
 
 
