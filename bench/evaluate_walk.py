@@ -9,6 +9,7 @@ selected on seeds 100-102 (``lorm export --best ...``, the rule in its metadata)
     python bench/evaluate_walk.py                                 # walk, seeds 0 1 2
     python bench/evaluate_walk.py --policy runs/walk/checkpoints/000005000000 --seeds 0 1 2 3 4
     python bench/evaluate_walk.py --seeds 0 --every-phase         # 18 episodes, one per start
+    python bench/evaluate_walk.py --speed-loop                    # with lorm.speed_loop
 
 A deterministic policy's episode depends on its seed only through the reference phase it starts
 at (and the pushes, where there are pushes): seeds 0 and 2 both start at phase 15, so they give the
@@ -21,6 +22,7 @@ Prints a markdown table and, last, one JSON object with every row.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -33,6 +35,7 @@ from lorm.evaluation.walk_conditions import (
     markdown_table,
     walk_score,
 )
+from lorm.speed_loop import SpeedLoopConfig
 from lorm.viz.plots import plot_command_tracking
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -48,8 +51,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--plot", default=None, help="schedule plot (PNG; default: none)")
     ap.add_argument("--every-phase", action="store_true",
                     help=f"run each seed from each of the {NUM_PHASES} reference phases")  # fmt: skip
+    ap.add_argument(
+        "--speed-loop",
+        action="store_true",
+        help="run the forward-speed loop (lorm.speed_loop) between command and policy",
+    )
     args = ap.parse_args(argv)
     at_least(ap, args, seeds=0, steps=1)
+    loop = SpeedLoopConfig() if args.speed_loop else None
     policy = policy_option(ap, "--policy", args.policy, task="command")
     seeds, phases = tuple(args.seeds), None
     if args.every_phase:
@@ -66,8 +75,10 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{row['condition']:24s} value {row['value']:.3f} falls {row['falls']} "
               f"{'ok' if row['passed'] else 'MISSED'}", file=sys.stderr)  # fmt: skip
 
-    results = evaluate_conditions(policy, seeds, args.steps, log=log, start_phases=phases)
-    schedule, episodes = evaluate_schedule(policy, seeds, args.steps, start_phases=phases)
+    results = evaluate_conditions(policy, seeds, args.steps, log=log, start_phases=phases,
+                                  speed_loop=loop)  # fmt: skip
+    schedule, episodes = evaluate_schedule(policy, seeds, args.steps, start_phases=phases,
+                                           speed_loop=loop)  # fmt: skip
     if args.plot:
         plot_command_tracking(episodes[0][0], args.plot)
     print(markdown_table(results))
@@ -76,6 +87,7 @@ def main(argv: list[str] | None = None) -> None:
     print(json.dumps({
         "policy": policy.name, "seeds": list(seeds), "start_phases": schedule["start_phases"],
         "every_phase": args.every_phase, "steps": args.steps,
+        "speed_loop": None if loop is None else dataclasses.asdict(loop),
         "passed": sum(r["passed"] for r in results), "rows": len(results),
         "score": walk_score(results, schedule),
         "wall_s": round(time.perf_counter() - start, 1), "conditions": results,

@@ -36,6 +36,16 @@ def test_evaluate_walk_bench(tmp_path):
     _run("evaluate_walk.py", "--seeds", "0", "--steps", "30", "--policy", "walk", cwd=plot.parent)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["schedule.png"]
     assert {"condition", "value", "passed", "falls"} <= set(out["conditions"][0])
+    assert out["speed_loop"] is None
+
+
+def test_evaluate_walk_bench_runs_the_speed_loop():
+    """60 steps: the loop acts from step 18, so plain 0.1 m/s differs from the network alone."""
+    args = ("--seeds", "0", "--steps", "60")
+    alone, loop = _run("evaluate_walk.py", *args), _run("evaluate_walk.py", *args, "--speed-loop")
+    assert loop["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18}
+    assert loop["conditions"][0]["condition"] == "plain vx=0.1"
+    assert loop["conditions"][0]["value"] != alone["conditions"][0]["value"]
 
 
 def test_evaluate_walk_names_repeated_starts_and_runs_every_phase():

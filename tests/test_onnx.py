@@ -176,21 +176,20 @@ def test_export_cli_needs_an_onnx_output(capsys, exported):
     assert "already an ONNX export" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("observe_velocity", [False, True])
-def test_command_task_controller_follows_the_commanded_reference(tmp_path, observe_velocity):
-    """A 74-D policy (77-D with the observed velocity; untrained, task command, a schedule that
-    changes the command): the controller finds the grid's reference of each command, mirrored at
-    phases 9-17."""
+def _untrained_command_export(tmp_path, cfg):
+    """An untrained policy of task command for ``cfg`` (74-D, 77-D with the observed velocity)
+    that acts (larger output weights than PPO's 0.01 init), saved and exported: (policy, .onnx)."""
     import gymnasium as gym
     import torch
     from gymnasium import spaces
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from lorm.envs.config import CommandConfig, LormConfig, config_to_dict
+    from lorm.envs.config import config_to_dict
+    from lorm.envs.core import observation_size
     from lorm.export_onnx import collect_check_observations, export_onnx
 
-    size = 77 if observe_velocity else 74
+    size = observation_size(cfg)
 
     class DummyEnv(gym.Env):  # only the spaces matter
         observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
@@ -206,12 +205,9 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path, obser
         "MlpPolicy", make_vec_env(DummyEnv, n_envs=1), device="cpu", seed=0,
         policy_kwargs={"net_arch": [32, 32], "activation_fn": torch.nn.Tanh},
     )  # fmt: skip
-    with torch.no_grad():  # a policy that acts: larger output weights than PPO's 0.01 init
+    with torch.no_grad():
         model.policy.action_net.weight.mul_(30.0)
     model.save(tmp_path / "cmd.zip")
-    schedule = ((0.0, 0.05, 0.0, 0.0), (0.3, 0.08, 0.01, 0.3), (0.6, 0.0, -0.02, -0.4))
-    cfg = LormConfig(task="command", command=CommandConfig(schedule=schedule, observe_velocity=observe_velocity),
-                     seed=0)  # fmt: skip
     rng = np.random.default_rng(0)
     meta = {
         "format_version": 1, "obs_dim": size, "act_dim": 12, "env_config": config_to_dict(cfg),
@@ -223,14 +219,28 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path, obser
     policy = load_policy(tmp_path / "cmd.zip")
     obs = collect_check_observations(policy, seeds=2, steps=20, perturbations=(1.0,))
     out = export_onnx(policy, tmp_path / "cmd.onnx", check_obs=obs)
+    assert out["export_check"]["max_abs_diff_onnxruntime"] <= 1e-5
+    return policy, tmp_path / "cmd.onnx", out
+
+
+@pytest.mark.parametrize("observe_velocity", [False, True])
+def test_command_task_controller_follows_the_commanded_reference(tmp_path, observe_velocity):
+    """A 74-D policy (77-D with the observed velocity; untrained, task command, a schedule that
+    changes the command): the controller finds the grid's reference of each command, mirrored at
+    phases 9-17."""
+    from lorm.envs.config import CommandConfig, LormConfig
+
+    schedule = ((0.0, 0.05, 0.0, 0.0), (0.3, 0.08, 0.01, 0.3), (0.6, 0.0, -0.02, -0.4))
+    cfg = LormConfig(task="command", command=CommandConfig(schedule=schedule, observe_velocity=observe_velocity),
+                     seed=0)  # fmt: skip
+    policy, onnx, out = _untrained_command_export(tmp_path, cfg)
     assert out["reference"]["kind"] == "commanded-grid"
     assert out["observation"]["structure"]["command"] == [71, 74]
     assert out["observation"]["structure"].get("velocity") == (
         [74, 77] if observe_velocity else None
     )
-    assert out["export_check"]["max_abs_diff_onnxruntime"] <= 1e-5
 
-    ctrl = Controller(tmp_path / "cmd.onnx", backend="numpy")
+    ctrl = Controller(onnx, backend="numpy")
     sim = LormBatch(dataclasses.replace(cfg, init="fsi", action_noise_std=0.0))
     obs = sim.reset()
     commands, steps, largest = set(), 0, 0.0
@@ -245,6 +255,36 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path, obser
         if terminated[0]:
             break
     assert len(commands) == 3 and steps >= 20 and largest > 0.1  # phases 9-17 included
+
+
+def test_controller_runs_the_speed_loop_of_the_simulation(tmp_path, exported):
+    """With a speed loop (a 3-step window, so it acts within the episode) the controller's joint
+    targets are the env's for the network fed the loop's shaped command, with the reference of
+    the command as given; a policy of another task has no speed loop."""
+    from lorm.envs.config import CommandConfig, LormConfig
+    from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
+
+    cfg = LormConfig(task="command", command=CommandConfig(fixed=(0.3, 0.05, 0.2)), seed=0)
+    policy, onnx, _ = _untrained_command_export(tmp_path, cfg)
+    loop_cfg = SpeedLoopConfig(ki=5.0, limit=0.2, window=3)
+    ctrl = Controller(onnx, backend="numpy", speed_loop=loop_cfg)
+    plain = Controller(onnx, backend="numpy")
+    sim = LormBatch(dataclasses.replace(cfg, init="fsi", action_noise_std=0.0))
+    loop = SpeedLoop.for_config(loop_cfg, sim.config, 1)
+    obs, shaped_differs, steps = sim.reset(), 0, 0
+    while steps < 25:
+        steps += 1
+        seen = loop(obs)
+        action = policy(seen)
+        expected = sim.joint_targets(action, noise=False)[0]
+        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)
+        shaped_differs += not np.allclose(plain.step(obs[0]), expected, atol=1e-5)
+        obs, _, terminated, _, _ = sim.step(action)
+        if terminated[0]:
+            break
+    assert steps >= 12 and shaped_differs >= 6  # the loop changed what the network saw
+    with pytest.raises(ValueError, match="needs a commanded policy"):
+        Controller(exported, speed_loop=loop_cfg)
 
 
 def test_controller_step_bench_prints_its_json_last(exported, capsys):

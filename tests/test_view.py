@@ -82,6 +82,8 @@ def _tiny_rollout():
         (["view"], "needs a POLICY or --rollout"),
         (["view", "walk", "--rollout", "x.npz"], "needs a POLICY or --rollout"),
         (["view", "--rollout", "x.npz", "--reference"], "--reference needs a POLICY"),
+        (["view", "--rollout", "x.npz", "--speed-loop"], "--speed-loop needs a POLICY"),
+        (["view", "fast-plain", "--speed-loop"], "--speed-loop needs a commanded policy"),
         (["view", "walk", "--port", "70000"], "--port 70000: must be 0"),
         (["view", "walk", "--host", "no.such.host.invalid"], "--host 'no.such.host.invalid'"),
         (["view", "walk", "--host", "192.0.2.1"], "--host 192.0.2.1: cannot listen there"),
@@ -176,6 +178,27 @@ def test_policy_scene_is_the_eval_episode(walk_scene):
         np.testing.assert_array_equal(walk_scene.qpos[: walk_scene.nq], rollout.qpos[k])
     ref = walk_scene.qpos[walk_scene.nq :]
     assert ref.shape == (walk_scene.nq,) and ref[1] != walk_scene.qpos[1]  # walks beside it
+
+
+def test_policy_scene_with_the_speed_loop_is_the_eval_episode_with_it():
+    """``lorm view walk --speed-loop`` runs lorm eval's episode with the loop (40 steps: it acts
+    from step 18), and differs from the episode without it."""
+    from lorm.cli import build_parser, policy_eval_config
+    from lorm.evaluation.runner import run_episode
+    from lorm.policies import load_policy
+    from lorm.speed_loop import SpeedLoopConfig
+    from lorm.viz.viewer import PolicyScene
+
+    policy = load_policy("walk")
+    args = build_parser().parse_args(["view", "walk", "--speed-loop", "--command", "0.1", "0", "0"])
+    cfg = policy_eval_config(args, policy)
+    scene = PolicyScene(policy, cfg, speed_loop=SpeedLoopConfig())
+    with_loop, _ = run_episode(policy, cfg, steps=40, speed_loop=SpeedLoopConfig())
+    alone, _ = run_episode(policy, cfg, steps=40)
+    for _ in range(40):
+        scene.step()
+    np.testing.assert_array_equal(scene.qpos[: scene.nq], with_loop.qpos[40])
+    assert not np.array_equal(with_loop.qpos[40], alone.qpos[40])
 
 
 # --- in a real browser ---------------------------------------------------------------------------

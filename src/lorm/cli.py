@@ -674,6 +674,31 @@ def _untrained_settings(trained, cfg) -> list[str]:
     return out
 
 
+def _add_speed_loop_arg(p) -> None:
+    from lorm.speed_loop import SpeedLoopConfig
+
+    d = SpeedLoopConfig()
+    p.add_argument(
+        "--speed-loop", action="store_true",
+        help="commanded policies: integral action on the forward speed between the command and "
+        f"the network (lorm.speed_loop: k_i {d.ki:g}/s, at most ±{d.limit:g} m/s; default off)",
+    )  # fmt: skip
+
+
+def speed_loop_arg(args, policy):
+    """The :class:`lorm.speed_loop.SpeedLoopConfig` that ``--speed-loop`` asks for, or None;
+    refused for a policy without a command."""
+    if not getattr(args, "speed_loop", False):
+        return None
+    from lorm.speed_loop import SpeedLoopConfig
+
+    task = policy.env_config.task
+    if task != "command":
+        raise CliError(f"--speed-loop needs a commanded policy (task command, e.g. walk); "
+                       f"{policy.name} is task {task}")  # fmt: skip
+    return SpeedLoopConfig()
+
+
 def policy_eval_config(args, policy):
     """The env config ``lorm eval`` (and ``lorm view``) run ``policy`` in: its evaluation config
     (:func:`lorm.evaluation.runner.evaluation_config`) changed by the command line's options."""
@@ -701,6 +726,7 @@ def evaluate_policy_cli(args):
             f"whose observations have {observation_size(trained)} values; task {env_cfg.task} "
             f"has {observation_size(env_cfg)}"
         )
+    loop = speed_loop_arg(args, policy)
     unseen = _untrained_settings(trained, env_cfg)
     if unseen:
         print(f"lorm: warning: {policy.name} was not trained with: {'; '.join(unseen)}",
@@ -709,10 +735,12 @@ def evaluate_policy_cli(args):
               disable=None, leave=False, dynamic_ncols=True) as bar:  # fmt: skip
         rollout, summary = run_episode(
             policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name,
-            progress=lambda k: bar.update(1),
+            progress=lambda k: bar.update(1), speed_loop=loop,
         )  # fmt: skip
     metrics = compute_metrics(rollout)
     metrics.update(policy=policy.name, servo=env_cfg.servo, termination=summary["termination"])
+    if loop is not None:
+        metrics["speed_loop"] = dataclasses.asdict(loop)
     return rollout, metrics, env_cfg
 
 
@@ -768,7 +796,8 @@ def cmd_view(args) -> None:
     if (args.policy is None) == (args.rollout is None):
         raise CliError("lorm view needs a POLICY or --rollout FILE.npz (one of them)")
     if args.rollout is not None:
-        for flag, given in (("--reference", args.reference), ("--command", args.command)):
+        for flag, given in (("--reference", args.reference), ("--command", args.command),
+                            ("--speed-loop", args.speed_loop)):  # fmt: skip
             if given:
                 raise CliError(f"{flag} needs a POLICY; a rollout is a recorded episode")
     _check_listen(args.host, args.port)
@@ -786,7 +815,8 @@ def cmd_view(args) -> None:
 
         policy = load_policy(args.policy)
         env_cfg = policy_eval_config(args, policy)
-        scene = PolicyScene(policy, env_cfg, seed=args.seed, reference=args.reference)
+        scene = PolicyScene(policy, env_cfg, seed=args.seed, reference=args.reference,
+                            speed_loop=speed_loop_arg(args, policy))  # fmt: skip
         what = f"policy {policy.name} on {env_cfg.terrain.name}"
         if scene.commanded:
             what += f", command {' '.join(f'{v:g}' for v in scene.command)}"
@@ -1183,6 +1213,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="commanded policies: text file of rows 't vx vy wz' (s, m/s, m/s, rad/s), each "
         "held until the next; e.g. examples/walk-schedule.txt (default: one held --command)",
     )  # fmt: skip
+    _add_speed_loop_arg(p)
     model = RandomizationConfig()  # the model's own factors: no randomization
     p.add_argument(
         "--mass-scale", type=float,
@@ -1232,6 +1263,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--reference", action="store_true",
         help="the open-loop reference gait walks beside the policy (translucent robot)",
     )  # fmt: skip
+    _add_speed_loop_arg(p)
     p.add_argument(
         "--seed", type=int, default=0, help="episode seed, as lorm eval's (default %(default)s)"
     )

@@ -11,7 +11,10 @@ the deterministic action (12,) in [-1, 1]; Eq. 18 (:mod:`lorm.residual`) adds it
 scale [rad] and mirrored at phases 9-17 under state-action symmetry, to the reference action of the
 controller's phase and clips to the control range; the phase then advances (0..17, one per step).
 The controller keeps the phase: a robot starts it at 0 with the robot in the reference's phase-0
-pose, and it checks that every observation carries the phase entry it expects.
+pose, and it checks that every observation carries the phase entry it expects. For task "command",
+``speed_loop`` runs :mod:`lorm.speed_loop` inside :meth:`Controller.step` exactly as the
+simulation's evaluation does: the network sees the shaped forward command, the reference the
+command in the observation.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import numpy as np
 
 from lorm.residual import apply_residual, residual_delta
 from lorm.robot.constants import CONTROLLED_JOINTS, HALF_PHASES, JOINT_NAMES, NUM_PHASES
+from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
 from lorm.symmetry import ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN, mirror_command
 from lorm.utils import file_sha256
 
@@ -136,10 +140,14 @@ class Controller:
     ``Controller("OUT.onnx", backend="auto")`` ("onnxruntime", or "numpy" for the fallback; "auto"
     picks onnxruntime when it is installed). ``step(obs)`` returns the (20,) joint targets [rad]
     for the current phase (JOINT_NAMES order) and advances the phase; ``actions(obs)`` is the
-    network alone, (N, obs_dim) -> (N, 12).
+    network alone, (N, obs_dim) -> (N, 12). ``speed_loop`` (a :class:`SpeedLoopConfig`, task
+    "command" only) shapes the forward command the network sees in :meth:`step`.
     """
 
-    def __init__(self, path: Path | str, backend: str = "auto", threads: int = 1, phase: int = 0):
+    def __init__(
+        self, path: Path | str, backend: str = "auto", threads: int = 1, phase: int = 0,
+        speed_loop: SpeedLoopConfig | None = None,
+    ):  # fmt: skip
         self.path = Path(path)
         self.meta = read_metadata(self.path)
         self.backend = _resolve_backend(backend)
@@ -159,6 +167,13 @@ class Controller:
         self._grid = None
         self._command_key: bytes | None = None
         self._command_actions: np.ndarray | None = None
+        self.speed_loop = None
+        if speed_loop is not None:
+            if m["task"] != "command":
+                raise ValueError(f"the speed loop needs a commanded policy (task command); "
+                                 f"{self.path.name} is task {m['task']!r}")  # fmt: skip
+            vx_range = m["env_config"]["command"]["vx_range"]
+            self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, vx_range)
         self.reset(phase)
 
     def reset(self, phase: int = 0) -> None:
@@ -166,6 +181,8 @@ class Controller:
         if not 0 <= phase < NUM_PHASES:
             raise ValueError(f"phase must be in 0..{NUM_PHASES - 1}; got {phase}")
         self.phase = int(phase)
+        if self.speed_loop is not None:
+            self.speed_loop.reset()
 
     def actions(self, obs: np.ndarray) -> np.ndarray:
         """(N, obs_dim) raw observations -> (N, 12) float32 actions in [-1, 1] (the network)."""
@@ -215,9 +232,9 @@ class Controller:
             self._grid = load_reference_grid(path)
         return self._grid
 
-    def targets(self, obs: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
-        """(20,) joint targets [rad] at the current phase for one (obs_dim,) observation (Eq. 18);
-        ``action`` (12,) skips the network. Does not advance the phase."""
+    def _checked(self, obs: np.ndarray) -> np.ndarray:
+        """One observation as a flat float32 row, refused unless it carries the phase entry of the
+        controller's phase."""
         obs = np.asarray(obs, dtype=np.float32).reshape(-1)
         entry = float(obs[self.phase_index]) if len(obs) == self.obs_dim else None
         if entry != self.phase_entry():
@@ -225,6 +242,12 @@ class Controller:
                 f"the observation's phase entry is {entry} but the controller is at phase "
                 f"{self.phase} (entry {self.phase_entry()}); reset(phase) to the robot's phase"
             )
+        return obs
+
+    def targets(self, obs: np.ndarray, action: np.ndarray | None = None) -> np.ndarray:
+        """(20,) joint targets [rad] at the current phase for one (obs_dim,) observation (Eq. 18);
+        ``action`` (12,) skips the network. Does not advance the phase."""
+        obs = self._checked(obs)
         if action is None:
             action = self.actions(obs[None])[0]
         delta = residual_delta(np.reshape(action, (1, -1)), [self.phase], self.action_scale,
@@ -234,7 +257,11 @@ class Controller:
 
     def step(self, obs: np.ndarray) -> np.ndarray:
         """(20,) joint targets [rad] for the next 32 ms, from one (obs_dim,) observation; then the
-        phase advances by one."""
-        targets = self.targets(obs)
+        phase advances by one (and the speed loop, if any, is fed this observation)."""
+        action = None
+        if self.speed_loop is not None:  # checked before the loop takes the observation in
+            obs = self._checked(obs)
+            action = self.actions(self.speed_loop(obs[None]))[0]
+        targets = self.targets(obs, action)
         self.phase = (self.phase + 1) % NUM_PHASES
         return targets

@@ -12,6 +12,7 @@ from lorm.envs.core import ACT_DIM, LormBatch
 from lorm.evaluation.rollout import ARRAY_FIELDS, Rollout
 from lorm.robot.constants import CONTROL_DT
 from lorm.robot.state import quat_to_euler
+from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
 from lorm.termination import TERMINATION_CAUSES
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]  # (N, 71 or 74) observations -> (N, 12) actions
@@ -72,12 +73,13 @@ def run_episode(
     seed: int = 0,
     label: str = "policy",
     progress: Callable[[int], None] | None = None,
+    speed_loop: SpeedLoopConfig | None = None,
 ) -> tuple[Rollout, dict]:
     """Run ``policy`` for up to ``steps`` control steps (stopping at a fall) and record it.
 
     Returns the rollout and a summary with the termination cause and the summed reward terms.
     """
-    return run_episodes(policy, config, steps, [seed], label, progress)[0]
+    return run_episodes(policy, config, steps, [seed], label, progress, speed_loop=speed_loop)[0]
 
 
 def run_episodes(
@@ -88,6 +90,7 @@ def run_episodes(
     label: str = "policy",
     progress: Callable[[int], None] | None = None,
     start_phases: list[int] | tuple[int, ...] | None = None,
+    speed_loop: SpeedLoopConfig | None = None,
 ) -> list[tuple[Rollout, dict]]:
     """:func:`run_episode` for several seeds at once, in one batch: episode i is exactly the
     single episode with ``seeds[i]``, whatever the other seeds (each simulation has its own
@@ -100,7 +103,11 @@ def run_episodes(
     A seed picks the reference phase its episode starts at (RSI's draw), and for a deterministic
     policy without pushes or noise that phase is all a seed changes: seeds 0 and 2 both start at
     phase 15, so they run the same episode. ``start_phases[i]`` starts episode i at that phase
-    instead (its seed still draws everything else). Each summary holds its ``start_phase``."""
+    instead (its seed still draws everything else). Each summary holds its ``start_phase``.
+
+    ``speed_loop`` (task "command" only) runs :mod:`lorm.speed_loop` between the command and the
+    policy: the policy sees the shaped v_x, the env (reference, rewards, the recorded command)
+    the command as given."""
     seeds = [int(s) for s in seeds]
     if start_phases is not None and len(start_phases) != len(seeds):
         raise ValueError(f"{len(start_phases)} start phases for {len(seeds)} seeds")
@@ -119,13 +126,15 @@ def run_episodes(
     causes = ["none"] * n
     totals: list[dict[str, float]] = [{} for _ in ids]
     live = np.ones(n, dtype=bool)
+    loop = None if speed_loop is None else SpeedLoop.for_config(speed_loop, config, n)
     for k in range(1, steps + 1):
         if commands is not None:
             for i in np.flatnonzero(live):
                 commands[i].append(sim.command[i].copy())  # the command of this step
         action = np.zeros((n, ACT_DIM))  # fallen episodes idle until the others end
+        seen = obs if loop is None else loop(obs)
         for i in np.flatnonzero(live):  # one row per call: see the docstring
-            row = np.asarray(policy(obs[i : i + 1]), dtype=np.float64).reshape(-1)
+            row = np.asarray(policy(seen[i : i + 1]), dtype=np.float64).reshape(-1)
             if row.shape != (ACT_DIM,):
                 raise ValueError(f"the policy returned {row.size} actions for one observation, "
                                  f"not {ACT_DIM}")  # fmt: skip

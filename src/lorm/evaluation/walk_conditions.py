@@ -163,6 +163,11 @@ WALK_CONDITIONS: tuple[WalkCondition, ...] = (
 )
 
 
+def _label(policy, speed_loop) -> str:
+    """The episodes' policy label: its name, and "+ speed loop" when the loop runs."""
+    return policy.name if speed_loop is None else f"{policy.name} + speed loop"
+
+
 def evaluate_conditions(
     policy,
     seeds: tuple[int, ...],
@@ -170,16 +175,19 @@ def evaluate_conditions(
     conditions=WALK_CONDITIONS,
     log=None,
     start_phases: tuple[int, ...] | None = None,
+    speed_loop=None,
 ) -> list[dict]:
     """Run every condition on ``seeds`` (episode i from ``start_phases[i]`` if given, else from
-    the phase its seed draws); one result dict per condition."""
+    the phase its seed draws), with ``speed_loop`` (a :class:`lorm.speed_loop.SpeedLoopConfig`)
+    between command and policy if given; one result dict per condition."""
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import run_episodes
 
     results = []
     for cond in conditions:
-        episodes = run_episodes(policy, cond.config(policy.env_config), steps, seeds, policy.name,
-                                start_phases=start_phases)  # fmt: skip
+        episodes = run_episodes(policy, cond.config(policy.env_config), steps, seeds,
+                                _label(policy, speed_loop), start_phases=start_phases,
+                                speed_loop=speed_loop)  # fmt: skip
         metrics = [compute_metrics(r) for r, _ in episodes]
         value, ok = cond.judge(metrics)
         row = {
@@ -240,8 +248,9 @@ def evaluate_schedule(
     steps: int = 1440,
     schedule=WALK_SCHEDULE,
     start_phases: tuple[int, ...] | None = None,
+    speed_loop=None,
 ) -> tuple[dict, list]:
-    """Run the commanded ``schedule`` on ``seeds`` (and ``start_phases``, as
+    """Run the commanded ``schedule`` on ``seeds`` (and ``start_phases`` and ``speed_loop``, as
     :func:`evaluate_conditions`): its result dict (passed: no fall in any episode) and the
     episodes (rollout, info) for plotting."""
     from lorm.evaluation.runner import evaluation_config, run_episodes
@@ -250,7 +259,8 @@ def evaluate_schedule(
     cfg = evaluation_config(
         trained, command=dataclasses.replace(trained.command, fixed=None, schedule=schedule)
     )
-    episodes = run_episodes(policy, cfg, steps, seeds, policy.name, start_phases=start_phases)
+    episodes = run_episodes(policy, cfg, steps, seeds, _label(policy, speed_loop),
+                            start_phases=start_phases, speed_loop=speed_loop)  # fmt: skip
     falls = sum(r.fall_step is not None for r, _ in episodes)
     result = {"condition": SCHEDULE_NAME, "falls": falls, "seeds": list(seeds),
               "start_phases": [info["start_phase"] for _, info in episodes],

@@ -120,15 +120,18 @@ def reference_offset(terrain: Terrain) -> float:
 # --- scenes ------------------------------------------------------------------------------------
 class PolicyScene:
     """A policy walking in :class:`LormBatch` (one simulation), as ``lorm eval`` runs it; with
-    ``reference`` the open-loop reference (zero policy) in a second batch beside it."""
+    ``reference`` the open-loop reference (zero policy) in a second batch beside it, and with
+    ``speed_loop`` (a :class:`lorm.speed_loop.SpeedLoopConfig`) the policy behind that loop."""
 
     def __init__(
         self, policy: Callable[[np.ndarray], np.ndarray], config: LormConfig, seed: int = 0,
-        reference: bool = False, steps: int = 1440,
+        reference: bool = False, steps: int = 1440, speed_loop=None,
     ):  # fmt: skip
         from lorm.envs.core import LormBatch
+        from lorm.speed_loop import SpeedLoop
 
         self.policy = policy
+        self.loop = None if speed_loop is None else SpeedLoop.for_config(speed_loop, config, 1)
         # run_episodes' config: the episode length only sets `truncated`, which the viewer ignores
         self.config = dataclasses.replace(config, max_episode_steps=steps, seed=seed)
         self.seed = seed
@@ -165,6 +168,8 @@ class PolicyScene:
         self.obs, self.fallen, self.hold = [None] * n, [False] * n, [0] * n
         for i in range(n):
             self._reset_sim(i, command)
+        if self.loop is not None:
+            self.loop.reset()
         self.steps = 0
         self.episode += 1
         self._update_qpos()
@@ -190,7 +195,8 @@ class PolicyScene:
                     return
                 self._reset_sim(i, self.command)
                 continue
-            action = np.asarray(fn(self.obs[i]), dtype=np.float64).reshape(1, -1)
+            obs = self.obs[i] if i or self.loop is None else self.loop(self.obs[i])
+            action = np.asarray(fn(obs), dtype=np.float64).reshape(1, -1)
             self.obs[i], _, terminated, _, _ = sim.step(action)
             self.fallen[i] = bool(terminated[0])
         self.steps += 1

@@ -1,0 +1,119 @@
+"""A forward-speed loop around a commanded policy: integral action on the commanded v_x.
+
+A trained ``walk`` follows its command with a steady offset that depends on the condition (the
+shipped one walks 0.108 m/s at a 0.1 m/s command on plain ground, 0.29 at 0.3 uphill;
+docs/RESULTS.md "Run v36"). Such an offset is what integral action removes in any speed
+controller, so the loop sits between the user's command and the network, not in training:
+
+==========  =================================================================================
+step        what the loop does, once per control step and per episode
+==========  =================================================================================
+measure     v̄ = mean of the observation's torso forward velocity (35-D state entry ``lin_vel``
+            x, heading frame, m/s) over the last ``window`` observations (default one gait
+            cycle, 18 steps = 0.576 s); unchanged by the mirror of state-action symmetry
+integrate   once ``window`` observations are in and while the user's v_x > 0:
+            I ← clip(I + k_i · (v_x − v̄) · Δt, −limit, limit), Δt = 0.032 s
+shape       the network sees v_x' = clip(v_x + I, vx_range) (the trained range); v_y, ω_z and
+            the reference stay the user's
+stop        while the user's v_x is 0 (or below), I = 0 and v_x' = v_x: standing stays standing
+==========  =================================================================================
+
+It reads nothing but the observation, so the robot controller (:class:`lorm.controller.Controller`)
+runs the same loop as the simulation (:func:`lorm.evaluation.runner.run_episodes`). Not part of
+the paper: an extension of its commanded task (issue 10), off unless asked for
+(``--speed-loop``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lorm.robot.constants import CONTROL_DT, NUM_PHASES
+from lorm.robot.state import STATE_LAYOUT
+
+FORWARD_VELOCITY_INDEX = STATE_LAYOUT["lin_vel"].start  # torso v_x, heading frame, in the state
+
+
+@dataclass(frozen=True)
+class SpeedLoopConfig:
+    """The loop's settings; every default here (chosen on the selection seeds, RESULTS "Run v36")."""
+
+    ki: float = 0.3  # [1/s] integral gain: the correction's rate per m/s of speed error
+    limit: float = 0.1  # [m/s] the most the correction adds to or takes from the command
+    window: int = NUM_PHASES  # [control steps] the measured speed is the mean over this many
+
+    def __post_init__(self):
+        for name in ("ki", "limit"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"speed_loop.{name} must be a number; got {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"speed_loop.{name} must be finite and >= 0; got {value!r}")
+        if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 1:
+            raise ValueError(f"speed_loop.window must be an integer >= 1; got {self.window!r}")
+
+
+class SpeedLoop:
+    """The loop's state for ``num_episodes`` episodes at once (one row each).
+
+    ``loop(obs)`` takes the (N, obs_dim) observations of one control step, rows in episode order,
+    updates each episode's measured speed and integral, and returns a copy with the shaped v_x in
+    the command's first entry (``command_index``); call it exactly once per control step.
+    ``reset(rows)`` starts those episodes again."""
+
+    def __init__(
+        self,
+        config: SpeedLoopConfig,
+        num_episodes: int,
+        command_index: int,
+        vx_range: tuple[float, float],
+    ):
+        self.config = config
+        self.command_index = int(command_index)
+        self.vx_low, self.vx_high = (float(v) for v in vx_range)
+        self.history = np.zeros((num_episodes, config.window))
+        self.count = np.zeros(num_episodes, dtype=int)
+        self.integral = np.zeros(num_episodes)
+
+    @classmethod
+    def for_config(cls, config: SpeedLoopConfig, env_config, num_episodes: int) -> SpeedLoop:
+        """The loop for a commanded env config (its command entry and trained v_x range)."""
+        from lorm.envs.core import observation_structure
+
+        if env_config.task != "command":
+            raise ValueError(
+                f"the speed loop needs a commanded policy (task command); this one is task "
+                f"{env_config.task!r}"
+            )
+        index = observation_structure(env_config)["command"].start
+        return cls(config, num_episodes, index, env_config.command.vx_range)
+
+    def reset(self, rows=None) -> None:
+        rows = slice(None) if rows is None else rows
+        self.history[rows] = 0.0
+        self.count[rows] = 0
+        self.integral[rows] = 0.0
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[0] != len(self.count):
+            raise ValueError(f"the speed loop holds {len(self.count)} episodes; got observations "
+                             f"of shape {obs.shape}")  # fmt: skip
+        c = self.config
+        rows = np.arange(len(self.count))
+        self.history[rows, self.count % c.window] = obs[:, FORWARD_VELOCITY_INDEX]
+        self.count += 1
+        command = obs[:, self.command_index].astype(np.float64)
+        moving = command > 0
+        ready = moving & (self.count >= c.window)
+        error = command - self.history.mean(axis=1)
+        step = np.where(ready, c.ki * error * CONTROL_DT, 0.0)
+        self.integral = np.where(moving, np.clip(self.integral + step, -c.limit, c.limit), 0.0)
+        shaped = np.where(moving, np.clip(command + self.integral, self.vx_low, self.vx_high),
+                          command)  # fmt: skip
+        out = obs.copy()
+        out[:, self.command_index] = shaped
+        return out

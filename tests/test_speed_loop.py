@@ -1,0 +1,133 @@
+"""The forward-speed loop (lorm.speed_loop): its integral, its limits, standing still, what the
+policy sees in an episode, and its command-line option."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lorm.cli import main
+from lorm.envs.config import CommandConfig, LormConfig
+from lorm.evaluation.runner import run_episode
+from lorm.robot.constants import CONTROL_DT
+from lorm.speed_loop import FORWARD_VELOCITY_INDEX, SpeedLoop, SpeedLoopConfig
+
+CMD = 71  # the command's v_x in a 74-D observation
+
+
+def _obs(vx_cmd, vx_measured, n=1):
+    obs = np.zeros((n, 74), dtype=np.float32)
+    obs[:, CMD] = vx_cmd
+    obs[:, FORWARD_VELOCITY_INDEX] = vx_measured
+    return obs
+
+
+def test_the_integral_starts_after_one_window_and_grows_with_the_error():
+    loop = SpeedLoop(SpeedLoopConfig(ki=0.5, limit=0.1, window=4), 1, CMD, (0.0, 0.65))
+    seen = [float(loop(_obs(0.3, 0.34))[0, CMD]) for _ in range(6)]
+    assert seen[:3] == pytest.approx([0.3] * 3)  # the window is not full yet
+    step = 0.5 * (0.3 - 0.34) * CONTROL_DT
+    assert seen[3:] == pytest.approx([0.3 + step, 0.3 + 2 * step, 0.3 + 3 * step], abs=1e-6)
+
+
+def test_the_correction_stops_at_its_limit_and_at_the_trained_range():
+    loop = SpeedLoop(SpeedLoopConfig(ki=100.0, limit=0.05, window=1), 1, CMD, (0.0, 0.65))
+    for _ in range(50):
+        slow = loop(_obs(0.3, 0.0))
+    assert float(slow[0, CMD]) == pytest.approx(0.35)
+    loop.reset()
+    for _ in range(50):
+        fast = loop(_obs(0.63, 0.0))
+    assert float(fast[0, CMD]) == pytest.approx(0.65)  # the top of the trained range
+
+
+def test_standing_stays_standing_and_resets_the_integral():
+    loop = SpeedLoop(SpeedLoopConfig(ki=10.0, window=1), 1, CMD, (0.0, 0.65))
+    for _ in range(20):
+        loop(_obs(0.2, 0.1))
+    assert loop.integral[0] > 0
+    stand = loop(_obs(0.0, 0.05))
+    assert float(stand[0, CMD]) == 0.0 and loop.integral[0] == 0.0
+
+
+def test_episodes_are_independent_and_only_the_forward_command_changes():
+    loop = SpeedLoop(SpeedLoopConfig(ki=10.0, window=1), 2, CMD, (0.0, 0.65))
+    obs = _obs(0.3, 0.3, n=2)
+    obs[1, FORWARD_VELOCITY_INDEX] = 0.2
+    obs[:, 72:] = (0.05, -0.2)
+    for _ in range(3):
+        out = loop(obs)
+    assert float(out[0, CMD]) == pytest.approx(0.3) and float(out[1, CMD]) > 0.3
+    np.testing.assert_array_equal(np.delete(out, CMD, axis=1), np.delete(obs, CMD, axis=1))
+    assert float(obs[1, CMD]) == pytest.approx(0.3)  # the caller's array is not changed
+    with pytest.raises(ValueError, match="holds 2 episodes"):
+        loop(obs[:1])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    command=st.lists(st.floats(-0.1, 0.7), min_size=1, max_size=40),
+    measured=st.lists(st.floats(-1.0, 1.0), min_size=40, max_size=40),
+    ki=st.floats(0.0, 50.0),
+    limit=st.floats(0.0, 0.3),
+    window=st.integers(1, 20),
+)
+def test_the_shaped_command_stays_within_its_limit_and_range(command, measured, ki, limit, window):
+    loop = SpeedLoop(SpeedLoopConfig(ki=ki, limit=limit, window=window), 1, CMD, (0.0, 0.65))
+    for k, v in enumerate(measured):
+        c = np.float32(command[k % len(command)])
+        shaped = float(loop(_obs(c, v))[0, CMD])
+        if c <= 0:
+            assert shaped == float(c)
+        else:
+            assert 0.0 <= shaped <= 0.65 + 1e-7
+            assert abs(shaped - min(float(c), 0.65)) <= limit + 1e-6
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"ki": -0.1}, "speed_loop.ki must be finite and >= 0"),
+        ({"ki": math.nan}, "speed_loop.ki must be finite"),
+        ({"limit": True}, "speed_loop.limit must be a number"),
+        ({"window": 0}, "speed_loop.window must be an integer >= 1"),
+    ],
+)
+def test_bad_settings_are_refused(changes, message):
+    with pytest.raises(ValueError, match=message):
+        SpeedLoopConfig(**changes)
+
+
+def test_the_policy_sees_the_shaped_command_and_the_env_keeps_the_given_one():
+    """An episode with the loop: the policy's observations carry the shaped v_x once a window is
+    in, the recorded command (and so the reference and the metrics) the command as given."""
+    cfg = LormConfig(task="command", command=CommandConfig(fixed=(0.3, 0.0, 0.0)),
+                     init="fsi", action_noise_std=0.0)  # fmt: skip
+    seen = []
+
+    def policy(obs):
+        seen.append(float(obs[0, CMD]))
+        return np.zeros((1, 12))
+
+    rollout, _ = run_episode(policy, cfg, steps=60, speed_loop=SpeedLoopConfig(window=5))
+    assert np.all(rollout.command[:, 0] == 0.3)
+    assert seen[:4] == pytest.approx([0.3] * 4)
+    assert any(abs(v - 0.3) > 1e-4 for v in seen[5:])
+    with pytest.raises(ValueError, match="needs a commanded policy"):
+        run_episode(policy, LormConfig(), steps=2, speed_loop=SpeedLoopConfig())
+
+
+def test_eval_cli_runs_the_loop_and_refuses_it_without_a_command(capsys):
+    assert main(["eval", "walk", "--command", "0.1", "0", "0", "--steps", "60", "--json",
+                 "--speed-loop"]) == 0  # fmt: skip
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18}
+    assert metrics["command"] == [0.1, 0.0, 0.0]
+    assert main(["eval", "fast-plain", "--steps", "5", "--speed-loop"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("lorm: error: --speed-loop needs a commanded policy")
