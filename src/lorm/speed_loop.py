@@ -1,7 +1,7 @@
 """A forward-speed loop around a commanded policy: integral action on the commanded v_x.
 
 A trained ``walk`` follows its command with a steady offset that depends on the condition (the
-shipped one walks 0.108 m/s at a 0.1 m/s command on plain ground, 0.29 at 0.3 uphill;
+shipped one walks 0.108 m/s at a 0.1 m/s command on plain ground, 0.28 at 0.3 uphill;
 docs/RESULTS.md "Run v36"). Such an offset is what integral action removes in any speed
 controller, so the loop sits between the user's command and the network, not in training:
 
