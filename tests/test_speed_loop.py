@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -92,14 +93,14 @@ def test_the_shaped_command_stays_within_its_limit_and_range(command, measured, 
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"ki": -0.1}, "speed_loop.ki must be finite and >= 0"),
-        ({"ki": math.nan}, "speed_loop.ki must be finite"),
-        ({"limit": True}, "speed_loop.limit must be a number"),
-        ({"window": 0}, "speed_loop.window must be an integer >= 1"),
+        ({"ki": -0.1}, "speed_loop.ki must be a finite number in [0, inf] 1/s; got -0.1"),
+        ({"ki": math.nan}, "speed_loop.ki must be a finite number in [0, inf] 1/s; got nan"),
+        ({"limit": True}, "speed_loop.limit must be a number in [0, inf] m/s; got True"),
+        ({"window": 0}, "speed_loop.window must be an integer >= 1; got 0"),
     ],
 )
 def test_bad_settings_are_refused(changes, message):
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=re.escape(message)):
         SpeedLoopConfig(**changes)
 
 

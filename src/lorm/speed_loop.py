@@ -26,13 +26,13 @@ the paper: an extension of its commanded task (issue 10), off unless asked for
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from lorm.robot.constants import CONTROL_DT, NUM_PHASES
 from lorm.robot.state import STATE_LAYOUT
+from lorm.validate import integer, number
 
 FORWARD_VELOCITY_INDEX = STATE_LAYOUT["lin_vel"].start  # torso v_x, heading frame, in the state
 
@@ -46,14 +46,9 @@ class SpeedLoopConfig:
     window: int = NUM_PHASES  # [control steps] the measured speed is the mean over this many
 
     def __post_init__(self):
-        for name in ("ki", "limit"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"speed_loop.{name} must be a number; got {value!r}")
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"speed_loop.{name} must be finite and >= 0; got {value!r}")
-        if isinstance(self.window, bool) or not isinstance(self.window, int) or self.window < 1:
-            raise ValueError(f"speed_loop.window must be an integer >= 1; got {self.window!r}")
+        number("speed_loop.ki", self.ki, 0.0, unit="1/s")
+        number("speed_loop.limit", self.limit, 0.0, unit="m/s")
+        integer("speed_loop.window", self.window, 1)
 
 
 class SpeedLoop:
