@@ -10,6 +10,7 @@ selected on seeds 100-102 (``lorm export --best ...``, the rule in its metadata)
     python bench/evaluate_walk.py --policy runs/walk/checkpoints/000005000000 --seeds 0 1 2 3 4
     python bench/evaluate_walk.py --seeds 0 --every-phase         # 18 episodes, one per start
     python bench/evaluate_walk.py --speed-loop                    # with lorm.speed_loop
+    python bench/evaluate_walk.py --seeds 0 1 2 --conditions "pushes 10/6 N vx=0.3"   # one row
 
 A deterministic policy's episode depends on its seed only through the reference phase it starts
 at (and the pushes, where there are pushes): seeds 0 and 2 both start at phase 15, so they give the
@@ -30,6 +31,7 @@ from pathlib import Path
 
 from lorm.envs.core import NUM_PHASES
 from lorm.evaluation.walk_conditions import (
+    WALK_CONDITIONS,
     evaluate_conditions,
     evaluate_schedule,
     markdown_table,
@@ -42,6 +44,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_args import at_least, policy_option  # noqa: E402
 
 
+SCHEDULE = "schedule"  # --conditions' name for the commanded schedule (SCHEDULE_NAME)
+CONDITION_NAMES = (*(c.name for c in WALK_CONDITIONS), SCHEDULE)
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", default="walk")
@@ -51,6 +57,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--plot", default=None, help="schedule plot (PNG; default: none)")
     ap.add_argument("--every-phase", action="store_true",
                     help=f"run each seed from each of the {NUM_PHASES} reference phases")  # fmt: skip
+    ap.add_argument("--conditions", nargs="+", metavar="NAME", choices=CONDITION_NAMES,
+                    help="run only these rows (default: all); valid: "
+                    + ", ".join(repr(n) for n in CONDITION_NAMES))  # fmt: skip
     ap.add_argument(
         "--speed-loop",
         action="store_true",
@@ -58,6 +67,8 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = ap.parse_args(argv)
     at_least(ap, args, seeds=0, steps=1)
+    if args.plot and args.conditions and SCHEDULE not in args.conditions:
+        ap.error(f"--plot {args.plot}: the plot is the schedule's; add {SCHEDULE!r} to --conditions")
     loop = SpeedLoopConfig() if args.speed_loop else None
     policy = policy_option(ap, "--policy", args.policy, task="command")
     seeds, phases = tuple(args.seeds), None
@@ -75,21 +86,28 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{row['condition']:24s} value {row['value']:.3f} falls {row['falls']} "
               f"{'ok' if row['passed'] else 'MISSED'}", file=sys.stderr)  # fmt: skip
 
-    results = evaluate_conditions(policy, seeds, args.steps, log=log, start_phases=phases,
-                                  speed_loop=loop)  # fmt: skip
-    schedule, episodes = evaluate_schedule(policy, seeds, args.steps, start_phases=phases,
-                                           speed_loop=loop)  # fmt: skip
-    if args.plot:
-        plot_command_tracking(episodes[0][0], args.plot)
-    print(markdown_table(results))
-    print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(seeds)}; "
-          f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
+    chosen = args.conditions or CONDITION_NAMES
+    conditions = tuple(c for c in WALK_CONDITIONS if c.name in chosen)
+    results = evaluate_conditions(policy, seeds, args.steps, conditions, log=log,
+                                  start_phases=phases, speed_loop=loop)  # fmt: skip
+    schedule = None
+    if SCHEDULE in chosen:
+        schedule, episodes = evaluate_schedule(policy, seeds, args.steps, start_phases=phases,
+                                               speed_loop=loop)  # fmt: skip
+        if args.plot:
+            plot_command_tracking(episodes[0][0], args.plot)
+    if results:
+        print(markdown_table(results))
+    if schedule is not None:
+        print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(seeds)}; "
+              f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
+    every_row = len(conditions) == len(WALK_CONDITIONS) and schedule is not None
     print(json.dumps({
         "policy": policy.name, "seeds": list(seeds), "start_phases": schedule["start_phases"],
         "every_phase": args.every_phase, "steps": args.steps,
         "speed_loop": None if loop is None else dataclasses.asdict(loop),
         "passed": sum(r["passed"] for r in results), "rows": len(results),
-        "score": walk_score(results, schedule),
+        "score": walk_score(results, schedule) if every_row else None,
         "wall_s": round(time.perf_counter() - start, 1), "conditions": results,
         "schedule": schedule,
     }))  # fmt: skip
