@@ -43,7 +43,6 @@ from lorm.viz.plots import plot_command_tracking
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_args import at_least, policy_option  # noqa: E402
 
-
 SCHEDULE = "schedule"  # --conditions' name for the commanded schedule (SCHEDULE_NAME)
 CONDITION_NAMES = (*(c.name for c in WALK_CONDITIONS), SCHEDULE)
 
@@ -68,7 +67,9 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     at_least(ap, args, seeds=0, steps=1)
     if args.plot and args.conditions and SCHEDULE not in args.conditions:
-        ap.error(f"--plot {args.plot}: the plot is the schedule's; add {SCHEDULE!r} to --conditions")
+        ap.error(
+            f"--plot {args.plot}: the plot is the schedule's; add {SCHEDULE!r} to --conditions"
+        )
     loop = SpeedLoopConfig() if args.speed_loop else None
     policy = policy_option(ap, "--policy", args.policy, task="command")
     seeds, phases = tuple(args.seeds), None
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> None:
               f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
     every_row = len(conditions) == len(WALK_CONDITIONS) and schedule is not None
     print(json.dumps({
-        "policy": policy.name, "seeds": list(seeds), "start_phases": schedule["start_phases"],
+        "policy": policy.name, "seeds": list(seeds), "start_phases": list(phases or (schedule or results[0])["start_phases"]),
         "every_phase": args.every_phase, "steps": args.steps,
         "speed_loop": None if loop is None else dataclasses.asdict(loop),
         "passed": sum(r["passed"] for r in results), "rows": len(results),

@@ -59,3 +59,27 @@ def test_evaluate_walk_names_repeated_starts_and_runs_every_phase():
     assert "warning" not in err[1] and out["conditions"][0]["falls"] <= 18
     for row in [*out["conditions"], out["schedule"]]:  # a row is met when each episode meets it
         assert len(row["episodes_met"]) == 18 and row["passed"] == all(row["episodes_met"])
+
+
+def test_evaluate_walk_runs_only_the_rows_named():
+    out = _run("evaluate_walk.py", "--seeds", "0", "--steps", "5", "--every-phase",
+               "--conditions", "pushes 10/6 N vx=0.3")  # fmt: skip
+    assert [r["condition"] for r in out["conditions"]] == ["pushes 10/6 N vx=0.3"]
+    assert out["schedule"] is None and out["score"] is None and out["rows"] == 1
+    assert out["start_phases"] == list(range(18))
+    out = _run("evaluate_walk.py", "--seeds", "0", "--steps", "5", "--conditions", "schedule")
+    assert out["conditions"] == [] and out["schedule"]["start_phases"] == [15]
+
+
+def test_evaluate_walk_refuses_an_unknown_row_and_a_plot_without_the_schedule(tmp_path):
+    def refused(*args: str) -> str:
+        done = subprocess.run([sys.executable, str(BENCH / "evaluate_walk.py"), *args],
+                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert done.returncode == 2 and done.stdout == ""
+        return done.stderr.strip().splitlines()[-1]
+
+    line = refused("--conditions", "pushes")
+    assert "argument --conditions: invalid choice: 'pushes'" in line and "'schedule'" in line
+    line = refused("--conditions", "plain vx=0.1", "--plot", str(tmp_path / "s.png"))
+    assert line.endswith("the plot is the schedule's; add 'schedule' to --conditions")
+    assert not (tmp_path / "s.png").exists()

@@ -70,6 +70,29 @@ def test_episodes_are_independent_and_only_the_forward_command_changes():
         loop(obs[:1])
 
 
+def test_the_proportional_term_passes_on_a_speed_change_beyond_the_deadband():
+    cfg = SpeedLoopConfig(ki=0.0, kp=2.0, deadband=0.1, kp_window=2)
+    loop = SpeedLoop(cfg, 1, CMD, (0.0, 0.65))
+    first = float(loop(_obs(0.3, 0.0))[0, CMD])  # one observation of two: not ready
+    assert first == pytest.approx(0.3)
+    inside = float(loop(_obs(0.3, 0.35))[0, CMD])  # mean 0.175: 0.125 slow, 0.025 beyond
+    assert inside == pytest.approx(0.3 - 2.0 * 0.025)
+    near = [float(loop(_obs(0.3, v))[0, CMD]) for v in (0.25, 0.36)]  # within the deadband
+    assert near == pytest.approx([0.3, 0.3])
+    pushed = float(loop(_obs(0.3, 0.66))[0, CMD])  # mean 0.51: 0.21 fast, 0.11 beyond
+    assert pushed == pytest.approx(0.3 + 2.0 * 0.11)
+    assert float(loop(_obs(0.3, 1.5))[0, CMD]) == pytest.approx(0.65)  # the trained range
+    assert float(loop(_obs(0.0, 1.5))[0, CMD]) == 0.0  # standing stays standing
+
+
+def test_both_terms_add_up():
+    both = SpeedLoop(SpeedLoopConfig(ki=5.0, window=1, kp=1.0, deadband=0.0, kp_window=1), 1,
+                     CMD, (0.0, 0.65))  # fmt: skip
+    seen = [float(both(_obs(0.3, 0.2))[0, CMD]) for _ in range(3)]
+    integral = [5.0 * 0.1 * CONTROL_DT * k for k in (1, 2, 3)]
+    assert seen == pytest.approx([0.3 + i - 0.1 for i in integral], abs=1e-6)
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     command=st.lists(st.floats(-0.1, 0.7), min_size=1, max_size=40),
@@ -79,7 +102,8 @@ def test_episodes_are_independent_and_only_the_forward_command_changes():
     window=st.integers(1, 20),
 )
 def test_the_shaped_command_stays_within_its_limit_and_range(command, measured, ki, limit, window):
-    loop = SpeedLoop(SpeedLoopConfig(ki=ki, limit=limit, window=window), 1, CMD, (0.0, 0.65))
+    cfg = SpeedLoopConfig(ki=ki, limit=limit, window=window, kp=0.0)  # the integral alone
+    loop = SpeedLoop(cfg, 1, CMD, (0.0, 0.65))
     for k, v in enumerate(measured):
         c = np.float32(command[k % len(command)])
         shaped = float(loop(_obs(c, v))[0, CMD])
@@ -97,6 +121,9 @@ def test_the_shaped_command_stays_within_its_limit_and_range(command, measured, 
         ({"ki": math.nan}, "speed_loop.ki must be a finite number in [0, inf] 1/s; got nan"),
         ({"limit": True}, "speed_loop.limit must be a number in [0, inf] m/s; got True"),
         ({"window": 0}, "speed_loop.window must be an integer >= 1; got 0"),
+        ({"kp": -1.0}, "speed_loop.kp must be a finite number in [0, inf]; got -1.0"),
+        ({"deadband": -0.1}, "speed_loop.deadband must be a finite number in [0, inf] m/s; got -0.1"),
+        ({"kp_window": 0}, "speed_loop.kp_window must be an integer >= 1; got 0"),
     ],
 )
 def test_bad_settings_are_refused(changes, message):

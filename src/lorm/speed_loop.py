@@ -1,4 +1,4 @@
-"""A forward-speed loop around a commanded policy: integral action on the commanded v_x.
+"""A forward-speed loop around a commanded policy: integral and proportional action on v_x.
 
 A trained ``walk`` follows its command with a steady offset that depends on the condition (the
 shipped one walks 0.108 m/s at a 0.1 m/s command on plain ground, 0.28 at 0.3 uphill;
@@ -13,8 +13,12 @@ measure     v̄ = mean of the observation's torso forward velocity (35-D state e
             cycle, 18 steps = 0.576 s); unchanged by the mirror of state-action symmetry
 integrate   once ``window`` observations are in and while the user's v_x > 0:
             I ← clip(I + k_i · (v_x − v̄) · Δt, −limit, limit), Δt = 0.032 s
-shape       the network sees v_x' = clip(v_x + I, vx_range) (the trained range); v_y, ω_z and
-            the reference stay the user's
+react       once ``kp_window`` observations are in and while the user's v_x > 0, with v̂ the
+            mean torso v_x over the last ``kp_window`` observations (4 steps = 0.128 s):
+            P = k_p · dz(v̂ − v_x), dz(e) = sign(e) · max(|e| − deadband, 0): nothing while
+            the robot walks near its command, a push's speed change passed on beyond it
+shape       the network sees v_x' = clip(v_x + I + P, vx_range) (the trained range); v_y, ω_z
+            and the reference stay the user's
 stop        while the user's v_x is 0 (or below), I = 0 and v_x' = v_x: standing stays standing
 ==========  =================================================================================
 
@@ -42,13 +46,19 @@ class SpeedLoopConfig:
     """The loop's settings; every default here (chosen on the selection seeds, RESULTS "Run v36")."""
 
     ki: float = 0.3  # [1/s] integral gain: the correction's rate per m/s of speed error
-    limit: float = 0.1  # [m/s] the most the correction adds to or takes from the command
-    window: int = NUM_PHASES  # [control steps] the measured speed is the mean over this many
+    limit: float = 0.1  # [m/s] the most the integral adds to or takes from the command
+    window: int = NUM_PHASES  # [control steps] the integral's speed is the mean over this many
+    kp: float = 1.0  # [1] proportional gain on the short-window speed beyond the deadband
+    deadband: float = 0.15  # [m/s] speed errors within it leave the proportional term at 0
+    kp_window: int = 4  # [control steps] the proportional term's speed is the mean over this many
 
     def __post_init__(self):
         number("speed_loop.ki", self.ki, 0.0, unit="1/s")
         number("speed_loop.limit", self.limit, 0.0, unit="m/s")
         integer("speed_loop.window", self.window, 1)
+        number("speed_loop.kp", self.kp, 0.0)
+        number("speed_loop.deadband", self.deadband, 0.0, unit="m/s")
+        integer("speed_loop.kp_window", self.kp_window, 1)
 
 
 class SpeedLoop:
@@ -70,6 +80,7 @@ class SpeedLoop:
         self.command_index = int(command_index)
         self.vx_low, self.vx_high = (float(v) for v in vx_range)
         self.history = np.zeros((num_episodes, config.window))
+        self.recent = np.zeros((num_episodes, config.kp_window))
         self.count = np.zeros(num_episodes, dtype=int)
         self.integral = np.zeros(num_episodes)
 
@@ -89,6 +100,7 @@ class SpeedLoop:
     def reset(self, rows=None) -> None:
         rows = slice(None) if rows is None else rows
         self.history[rows] = 0.0
+        self.recent[rows] = 0.0
         self.count[rows] = 0
         self.integral[rows] = 0.0
 
@@ -100,6 +112,7 @@ class SpeedLoop:
         c = self.config
         rows = np.arange(len(self.count))
         self.history[rows, self.count % c.window] = obs[:, FORWARD_VELOCITY_INDEX]
+        self.recent[rows, self.count % c.kp_window] = obs[:, FORWARD_VELOCITY_INDEX]
         self.count += 1
         command = obs[:, self.command_index].astype(np.float64)
         moving = command > 0
@@ -107,8 +120,11 @@ class SpeedLoop:
         error = command - self.history.mean(axis=1)
         step = np.where(ready, c.ki * error * CONTROL_DT, 0.0)
         self.integral = np.where(moving, np.clip(self.integral + step, -c.limit, c.limit), 0.0)
-        shaped = np.where(moving, np.clip(command + self.integral, self.vx_low, self.vx_high),
-                          command)  # fmt: skip
+        off = self.recent.mean(axis=1) - command  # the short window's speed error
+        beyond = np.sign(off) * np.maximum(np.abs(off) - c.deadband, 0.0)
+        react = np.where(moving & (self.count >= c.kp_window), c.kp * beyond, 0.0)
+        shaped = np.where(moving, np.clip(command + self.integral + react, self.vx_low,
+                                          self.vx_high), command)  # fmt: skip
         out = obs.copy()
         out[:, self.command_index] = shaped
         return out

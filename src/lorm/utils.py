@@ -1,10 +1,11 @@
-"""Small shared helpers: atomic file writes and version records."""
+"""Small shared helpers: atomic file writes, version records and torch's thread count."""
 
 from __future__ import annotations
 
 import hashlib
 import os
 import platform
+import sys
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -48,6 +49,24 @@ def atomic_write_text(path: Path | str, text: str) -> Path:
 def file_sha256(path: Path | str) -> str:
     """The SHA-256 of a file's bytes, as hex."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with torch's intra-op thread count at ``n`` (restored after); nothing to do
+    when torch is not loaded. For a network called on one observation at a time: torch's other
+    threads find nothing to share and wait spinning, taking the cores the physics runs on
+    (docs/RESULTS.md "Run v39": two evaluations at once ran at a tenth of their speed)."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def cpu_model() -> str:

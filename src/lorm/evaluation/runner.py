@@ -14,6 +14,7 @@ from lorm.robot.constants import CONTROL_DT
 from lorm.robot.state import quat_to_euler
 from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
 from lorm.termination import TERMINATION_CAUSES
+from lorm.utils import torch_threads
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]  # (N, 71 or 74) observations -> (N, 12) actions
 
@@ -127,34 +128,35 @@ def run_episodes(
     totals: list[dict[str, float]] = [{} for _ in ids]
     live = np.ones(n, dtype=bool)
     loop = None if speed_loop is None else SpeedLoop.for_config(speed_loop, config, n)
-    for k in range(1, steps + 1):
-        if commands is not None:
+    with torch_threads(1):  # one observation per call: another thread would only spin (utils)
+        for k in range(1, steps + 1):
+            if commands is not None:
+                for i in np.flatnonzero(live):
+                    commands[i].append(sim.command[i].copy())  # the command of this step
+            action = np.zeros((n, ACT_DIM))  # fallen episodes idle until the others end
+            seen = obs if loop is None else loop(obs)
+            for i in np.flatnonzero(live):  # one row per call: see the docstring
+                row = np.asarray(policy(seen[i : i + 1]), dtype=np.float64).reshape(-1)
+                if row.shape != (ACT_DIM,):
+                    raise ValueError(f"the policy returned {row.size} actions for one observation, "
+                                     f"not {ACT_DIM}")  # fmt: skip
+                action[i] = row
+            if not np.all(np.isfinite(action[live])):
+                raise ValueError(f"the policy returned NaN or inf at step {k}: {action.tolist()}")
+            obs, _, terminated, _, info = sim.step(action)
             for i in np.flatnonzero(live):
-                commands[i].append(sim.command[i].copy())  # the command of this step
-        action = np.zeros((n, ACT_DIM))  # fallen episodes idle until the others end
-        seen = obs if loop is None else loop(obs)
-        for i in np.flatnonzero(live):  # one row per call: see the docstring
-            row = np.asarray(policy(seen[i : i + 1]), dtype=np.float64).reshape(-1)
-            if row.shape != (ACT_DIM,):
-                raise ValueError(f"the policy returned {row.size} actions for one observation, "
-                                 f"not {ACT_DIM}")  # fmt: skip
-            action[i] = row
-        if not np.all(np.isfinite(action[live])):
-            raise ValueError(f"the policy returned NaN or inf at step {k}: {action.tolist()}")
-        obs, _, terminated, _, info = sim.step(action)
-        for i in np.flatnonzero(live):
-            for key, value in info.items():
-                if key.startswith("reward_"):
-                    totals[i][key] = totals[i].get(key, 0.0) + float(value[i])
-            recs[i].record(sim.qpos[i], sim.qvel[i], info["push_force"][i])
-            if terminated[i]:
-                causes[i] = TERMINATION_CAUSES[int(info["termination"][i])]
-                fall_step[i] = k
-                live[i] = False
-        if progress is not None:
-            progress(k)
-        if not live.any():
-            break
+                for key, value in info.items():
+                    if key.startswith("reward_"):
+                        totals[i][key] = totals[i].get(key, 0.0) + float(value[i])
+                recs[i].record(sim.qpos[i], sim.qvel[i], info["push_force"][i])
+                if terminated[i]:
+                    causes[i] = TERMINATION_CAUSES[int(info["termination"][i])]
+                    fall_step[i] = k
+                    live[i] = False
+            if progress is not None:
+                progress(k)
+            if not live.any():
+                break
     if config.task == "track":
         target = config.target_speed
     elif config.task == "command" and config.command.fixed is not None:
