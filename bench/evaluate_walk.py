@@ -9,7 +9,7 @@ selected on seeds 100-102 (``lorm export --best ...``, the rule in its metadata)
     python bench/evaluate_walk.py                                 # walk, seeds 0 1 2
     python bench/evaluate_walk.py --policy runs/walk/checkpoints/000005000000 --seeds 0 1 2 3 4
     python bench/evaluate_walk.py --seeds 0 --every-phase         # 18 episodes, one per start
-    python bench/evaluate_walk.py --speed-loop                    # with lorm.speed_loop
+    python bench/evaluate_walk.py --no-speed-loop                 # the network alone
     python bench/evaluate_walk.py --seeds 0 1 2 --conditions "pushes 10/6 N vx=0.3"   # one row
 
 A deterministic policy's episode depends on its seed only through the reference phase it starts
@@ -37,7 +37,7 @@ from lorm.evaluation.walk_conditions import (
     markdown_table,
     walk_score,
 )
-from lorm.speed_loop import SpeedLoopConfig
+from lorm.speed_loop import chosen_loop
 from lorm.viz.plots import plot_command_tracking
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -61,8 +61,10 @@ def main(argv: list[str] | None = None) -> None:
                     + ", ".join(repr(n) for n in CONDITION_NAMES))  # fmt: skip
     ap.add_argument(
         "--speed-loop",
-        action="store_true",
-        help="run the forward-speed loop (lorm.speed_loop) between command and policy",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="run the forward-speed loop (lorm.speed_loop) between command and policy, or not "
+        "(--no-speed-loop) (default: as the policy file says)",
     )
     args = ap.parse_args(argv)
     at_least(ap, args, seeds=0, steps=1)
@@ -70,8 +72,8 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(
             f"--plot {args.plot}: the plot is the schedule's; add {SCHEDULE!r} to --conditions"
         )
-    loop = SpeedLoopConfig() if args.speed_loop else None
     policy = policy_option(ap, "--policy", args.policy, task="command")
+    loop = chosen_loop(args.speed_loop, policy.speed_loop)
     seeds, phases = tuple(args.seeds), None
     if args.every_phase:
         seeds = tuple(s for s in args.seeds for _ in range(NUM_PHASES))

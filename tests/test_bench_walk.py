@@ -43,7 +43,9 @@ def test_evaluate_walk_bench_runs_the_speed_loop():
     """60 steps: the loop acts from step 18, so plain 0.1 m/s differs from the network alone."""
     args = ("--seeds", "0", "--steps", "60")
     alone, loop = _run("evaluate_walk.py", *args), _run("evaluate_walk.py", *args, "--speed-loop")
-    assert loop["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18}
+    assert loop["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18, "kp": 0.0,
+                                  "deadband": 0.15, "kp_window": 4}  # fmt: skip
+    assert alone["speed_loop"] is None  # walk's file names no loop
     assert loop["conditions"][0]["condition"] == "plain vx=0.1"
     assert loop["conditions"][0]["value"] != alone["conditions"][0]["value"]
 

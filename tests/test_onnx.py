@@ -176,9 +176,10 @@ def test_export_cli_needs_an_onnx_output(capsys, exported):
     assert "already an ONNX export" in capsys.readouterr().err
 
 
-def _untrained_command_export(tmp_path, cfg):
+def _untrained_command_export(tmp_path, cfg, speed_loop=None):
     """An untrained policy of task command for ``cfg`` (74-D, 77-D with the observed velocity)
-    that acts (larger output weights than PPO's 0.01 init), saved and exported: (policy, .onnx)."""
+    that acts (larger output weights than PPO's 0.01 init), saved (with ``speed_loop``, a dict,
+    as its file's loop) and exported: (policy, .onnx)."""
     import gymnasium as gym
     import torch
     from gymnasium import spaces
@@ -213,7 +214,7 @@ def _untrained_command_export(tmp_path, cfg):
         "format_version": 1, "obs_dim": size, "act_dim": 12, "env_config": config_to_dict(cfg),
         "obs_norm": {"mean": rng.normal(0, 0.1, size).tolist(),
                      "var": rng.uniform(0.5, 2, size).tolist(), "clip": 10.0},
-        "train": {},
+        "train": {}, "speed_loop": speed_loop,
     }  # fmt: skip
     (tmp_path / "cmd.json").write_text(json.dumps(meta))
     policy = load_policy(tmp_path / "cmd.zip")
@@ -285,6 +286,23 @@ def test_controller_runs_the_speed_loop_of_the_simulation(tmp_path, exported):
     assert steps >= 12 and shaped_differs >= 6  # the loop changed what the network saw
     with pytest.raises(ValueError, match="needs a commanded policy"):
         Controller(exported, speed_loop=loop_cfg)
+
+
+def test_controller_runs_the_loop_its_export_names_unless_told_not_to(tmp_path, exported):
+    import dataclasses as dc
+
+    from lorm.envs.config import CommandConfig, LormConfig
+    from lorm.speed_loop import SpeedLoopConfig
+
+    cfg = LormConfig(task="command", command=CommandConfig(fixed=(0.3, 0.0, 0.0)), seed=0)
+    own = SpeedLoopConfig(ki=1.0, kp=0.5)
+    _, onnx, out = _untrained_command_export(tmp_path, cfg, speed_loop=dc.asdict(own))
+    assert out["speed_loop"] == dc.asdict(own)  # copied from the policy file
+    assert Controller(onnx, backend="numpy").speed_loop.config == own
+    assert Controller(onnx, backend="numpy", speed_loop=None).speed_loop is None
+    with pytest.raises(ValueError, match="speed_loop must be a SpeedLoopConfig, None or 'export'"):
+        Controller(onnx, backend="numpy", speed_loop="on")
+    assert Controller(exported).speed_loop is None  # an export without a loop
 
 
 def test_controller_step_bench_prints_its_json_last(exported, capsys):

@@ -3,6 +3,7 @@ policy sees in an episode, and its command-line option."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -16,7 +17,13 @@ from lorm.cli import main
 from lorm.envs.config import CommandConfig, LormConfig
 from lorm.evaluation.runner import run_episode
 from lorm.robot.constants import CONTROL_DT
-from lorm.speed_loop import FORWARD_VELOCITY_INDEX, SpeedLoop, SpeedLoopConfig
+from lorm.speed_loop import (
+    FORWARD_VELOCITY_INDEX,
+    SpeedLoop,
+    SpeedLoopConfig,
+    chosen_loop,
+    loop_from_metadata,
+)
 
 CMD = 71  # the command's v_x in a 74-D observation
 
@@ -122,7 +129,10 @@ def test_the_shaped_command_stays_within_its_limit_and_range(command, measured, 
         ({"limit": True}, "speed_loop.limit must be a number in [0, inf] m/s; got True"),
         ({"window": 0}, "speed_loop.window must be an integer >= 1; got 0"),
         ({"kp": -1.0}, "speed_loop.kp must be a finite number in [0, inf]; got -1.0"),
-        ({"deadband": -0.1}, "speed_loop.deadband must be a finite number in [0, inf] m/s; got -0.1"),
+        (
+            {"deadband": -0.1},
+            "speed_loop.deadband must be a finite number in [0, inf] m/s; got -0.1",
+        ),
         ({"kp_window": 0}, "speed_loop.kp_window must be an integer >= 1; got 0"),
     ],
 )
@@ -154,8 +164,57 @@ def test_eval_cli_runs_the_loop_and_refuses_it_without_a_command(capsys):
     assert main(["eval", "walk", "--command", "0.1", "0", "0", "--steps", "60", "--json",
                  "--speed-loop"]) == 0  # fmt: skip
     metrics = json.loads(capsys.readouterr().out)
-    assert metrics["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18}
+    assert metrics["speed_loop"] == dataclasses.asdict(SpeedLoopConfig())
     assert metrics["command"] == [0.1, 0.0, 0.0]
     assert main(["eval", "fast-plain", "--steps", "5", "--speed-loop"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("lorm: error: --speed-loop needs a commanded policy")
+
+
+def test_a_policy_files_loop_and_the_choice_of_loop():
+    own = SpeedLoopConfig(ki=0.1)
+    assert loop_from_metadata({}) is None and loop_from_metadata({"speed_loop": None}) is None
+    assert loop_from_metadata({"speed_loop": dataclasses.asdict(own)}) == own
+    with pytest.raises(ValueError, match="speed_loop must be null or a table of ki, limit"):
+        loop_from_metadata({"speed_loop": {"gain": 1}})
+    with pytest.raises(ValueError, match="speed_loop.kp must be a finite number"):
+        loop_from_metadata({"speed_loop": {"kp": -1}})
+    assert chosen_loop(None, own) is own and chosen_loop(None, None) is None
+    assert chosen_loop(True, own) is own and chosen_loop(True, None) == SpeedLoopConfig()
+    assert chosen_loop(False, own) is None
+
+
+def test_export_writes_a_policy_again_with_its_loop_and_eval_runs_it(tmp_path, capsys):
+    """`lorm export POLICY --out NEW.zip --speed-loop` keeps the network and metadata and sets
+    the loop; eval and the bench then run it unless --no-speed-loop; refused without a command."""
+    from lorm.policies import shipped_policies
+
+    out = tmp_path / "w.zip"
+    assert main(["export", "walk", "--speed-loop", "--out", str(out)]) == 0
+    source = shipped_policies()["walk"]
+    assert out.read_bytes() == source.read_bytes()
+    old, new = (json.loads(p.with_suffix(".json").read_text()) for p in (source, out))
+    assert new["speed_loop"] == dataclasses.asdict(SpeedLoopConfig())
+    assert new["provenance"]["rewrite_command"].startswith("lorm ")
+    for meta in (old, new):
+        meta.pop("speed_loop", None), meta["provenance"].pop("rewrite_command", None)
+    assert new == old
+    capsys.readouterr()
+    args = ["eval", str(out), "--command", "0.1", "0", "0", "--steps", "30", "--json"]
+    assert main(args) == 0
+    assert json.loads(capsys.readouterr().out)["speed_loop"] == _file_loop(out)
+    assert main([*args, "--no-speed-loop"]) == 0
+    assert "speed_loop" not in json.loads(capsys.readouterr().out)
+    off = tmp_path / "off.zip"
+    assert main(["export", str(out), "--no-speed-loop", "--out", str(off)]) == 0
+    assert json.loads(off.with_suffix(".json").read_text())["speed_loop"] is None
+    capsys.readouterr()
+    assert main(["export", "fast-plain", "--speed-loop", "--out", str(tmp_path / "f.zip")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "the speed loop needs a commanded policy" in err and not (tmp_path / "f.zip").exists()
+    assert main(["export", "walk", "--speed-loop"]) == 2
+    assert "give --out NAME.zip" in capsys.readouterr().err
+
+
+def _file_loop(path):
+    return json.loads(path.with_suffix(".json").read_text())["speed_loop"]

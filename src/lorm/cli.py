@@ -679,24 +679,26 @@ def _add_speed_loop_arg(p) -> None:
 
     d = SpeedLoopConfig()
     p.add_argument(
-        "--speed-loop", action="store_true",
-        help="commanded policies: integral action on the forward speed between the command and "
-        f"the network (lorm.speed_loop: k_i {d.ki:g}/s, at most ±{d.limit:g} m/s; default off)",
+        "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
+        help="commanded policies: the forward-speed loop between the command and the network "
+        f"(lorm.speed_loop: integral k_i {d.ki:g}/s up to ±{d.limit:g} m/s, proportional k_p "
+        f"{d.kp:g} beyond ±{d.deadband:g} m/s), or --no-speed-loop for the network alone "
+        "(default: as the policy file says)",
     )  # fmt: skip
 
 
 def speed_loop_arg(args, policy):
-    """The :class:`lorm.speed_loop.SpeedLoopConfig` that ``--speed-loop`` asks for, or None;
-    refused for a policy without a command."""
-    if not getattr(args, "speed_loop", False):
-        return None
-    from lorm.speed_loop import SpeedLoopConfig
+    """The :class:`lorm.speed_loop.SpeedLoopConfig` to run ``policy`` in: its file's loop unless
+    ``--speed-loop`` (the file's, else the defaults) or ``--no-speed-loop`` (None) says otherwise;
+    ``--speed-loop`` is refused for a policy without a command."""
+    from lorm.speed_loop import chosen_loop
 
+    asked = getattr(args, "speed_loop", None)
     task = policy.env_config.task
-    if task != "command":
+    if asked and task != "command":
         raise CliError(f"--speed-loop needs a commanded policy (task command, e.g. walk); "
                        f"{policy.name} is task {task}")  # fmt: skip
-    return SpeedLoopConfig()
+    return chosen_loop(asked, policy.speed_loop)
 
 
 def policy_eval_config(args, policy):
@@ -895,11 +897,14 @@ def cmd_export(args) -> None:
     if args.steps is not None and args.best:
         raise CliError("give --steps or --best, not both")
     source_is_run = is_run(source)
-    if not source_is_run and (args.out or args.steps is not None or args.best):
+    if not source_is_run and (args.steps is not None or args.best):
         raise CliError(
-            f"--out, --steps and --best pick a checkpoint of a training run; {args.source!r} is "
-            f"not a run folder (it has no {CONFIG})"
+            f"--steps and --best pick a checkpoint of a training run; {args.source!r} is not a "
+            f"run folder (it has no {CONFIG})"
         )
+    if args.speed_loop is not None and not args.out:
+        raise CliError("--speed-loop and --no-speed-loop set the loop of the file --out writes; "
+                       "give --out NAME.zip")  # fmt: skip
     if source_is_run:
         read_run_config(source)  # a clear error for a damaged run before anything is written
         if not args.out:
@@ -907,14 +912,28 @@ def cmd_export(args) -> None:
         out = export_run(
             source, Path(args.out), steps=args.steps, best=args.best,
             seeds=tuple(args.select_seeds), candidates=args.candidates,
-            log=lambda line: print(line, file=sys.stderr),
+            log=lambda line: print(line, file=sys.stderr), speed_loop=bool(args.speed_loop),
         )  # fmt: skip
         meta = json.loads(out.with_suffix(".json").read_text())
         print(f"wrote {out} and {out.with_suffix('.json').name}: checkpoint "
-              f"{meta['selection']['chosen_steps']} ({meta['selection']['rule']})")  # fmt: skip
+              f"{meta['selection']['chosen_steps']} ({meta['selection']['rule']})"
+              + (" in the speed loop" if meta.get("speed_loop") else ""))  # fmt: skip
+        source = out
+    elif args.out:
+        from lorm.export import rewrite_policy
+
+        try:
+            out = rewrite_policy(source, Path(args.out), speed_loop=args.speed_loop)
+        except (FileNotFoundError, ValueError) as exc:
+            raise CliError(f"{args.source}: {exc}") from None
+        loop = json.loads(out.with_suffix(".json").read_text()).get("speed_loop")
+        print(
+            f"wrote {out} and {out.with_suffix('.json').name}: the network of {args.source}, "
+            + ("in the speed loop " + json.dumps(loop) if loop else "without the speed loop")
+        )
         source = out
     elif not args.onnx:
-        raise CliError("lorm export POLICY needs an output: --onnx OUT.onnx")
+        raise CliError("lorm export POLICY needs an output: --out NAME.zip or --onnx OUT.onnx")
     if args.onnx:
         from lorm.export_onnx import export_onnx
         from lorm.policies import Policy, load_policy
@@ -1297,13 +1316,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "source",
-        help="training run folder (lorm train --out RUN), or with --onnx only a policy file or "
-        "shipped name",
+        help="training run folder (lorm train --out RUN), or a policy file or shipped name (to "
+        "write it again with --out and --speed-loop / --no-speed-loop, or as --onnx)",
     )  # fmt: skip
     p.add_argument(
         "--out",
-        help="policy file to write from a run, NAME.zip (+ NAME.json) (default: none; a run "
-        "needs it)",
+        help="policy file to write, NAME.zip (+ NAME.json): a run's checkpoint, or a policy "
+        "file's network with its metadata (default: none; a run needs it)",
     )  # fmt: skip
     p.add_argument(
         "--onnx", metavar="OUT.onnx",
@@ -1326,6 +1345,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--candidates", type=_integer(1, 1000), default=4,
         help="last checkpoints compared, in [1, 1000] (default %(default)s)",
+    )  # fmt: skip
+    p.add_argument(
+        "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
+        help="commanded policies: the file written by --out runs its network in the forward-"
+        "speed loop (lorm.speed_loop's defaults) wherever it is evaluated, viewed or exported to "
+        "the robot, or not (--no-speed-loop) (default: none from a run; a policy file's own)",
     )  # fmt: skip
     p.set_defaults(func=cmd_export)
 

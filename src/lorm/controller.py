@@ -14,7 +14,8 @@ The controller keeps the phase: a robot starts it at 0 with the robot in the ref
 pose, and it checks that every observation carries the phase entry it expects. For task "command",
 ``speed_loop`` runs :mod:`lorm.speed_loop` inside :meth:`Controller.step` exactly as the
 simulation's evaluation does: the network sees the shaped forward command, the reference the
-command in the observation.
+command in the observation. By default it runs the loop the export's JSON names (``speed_loop``,
+copied from the policy file; none for a file without one).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from lorm.residual import apply_residual, residual_delta
 from lorm.robot.constants import CONTROLLED_JOINTS, HALF_PHASES, JOINT_NAMES, NUM_PHASES
-from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
+from lorm.speed_loop import SpeedLoop, SpeedLoopConfig, loop_from_metadata
 from lorm.symmetry import ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN, mirror_command
 from lorm.utils import file_sha256
 
@@ -134,6 +135,9 @@ def _resolve_backend(backend: str) -> str:
     return "onnxruntime"
 
 
+FROM_EXPORT = "export"  # Controller(speed_loop=...): the loop the export's JSON names
+
+
 class Controller:
     """An exported policy with its phase, reference, mirror and residual.
 
@@ -141,12 +145,13 @@ class Controller:
     picks onnxruntime when it is installed). ``step(obs)`` returns the (20,) joint targets [rad]
     for the current phase (JOINT_NAMES order) and advances the phase; ``actions(obs)`` is the
     network alone, (N, obs_dim) -> (N, 12). ``speed_loop`` (a :class:`SpeedLoopConfig`, task
-    "command" only) shapes the forward command the network sees in :meth:`step`.
+    "command" only) shapes the forward command the network sees in :meth:`step`; by default
+    (``FROM_EXPORT``) the loop the export's JSON names, if any; None runs the network alone.
     """
 
     def __init__(
         self, path: Path | str, backend: str = "auto", threads: int = 1, phase: int = 0,
-        speed_loop: SpeedLoopConfig | None = None,
+        speed_loop: SpeedLoopConfig | None | str = FROM_EXPORT,
     ):  # fmt: skip
         self.path = Path(path)
         self.meta = read_metadata(self.path)
@@ -167,6 +172,11 @@ class Controller:
         self._grid = None
         self._command_key: bytes | None = None
         self._command_actions: np.ndarray | None = None
+        if isinstance(speed_loop, str):
+            if speed_loop != FROM_EXPORT:
+                raise ValueError(f"speed_loop must be a SpeedLoopConfig, None or {FROM_EXPORT!r}; "
+                                 f"got {speed_loop!r}")  # fmt: skip
+            speed_loop = loop_from_metadata(m)
         self.speed_loop = None
         if speed_loop is not None:
             if m["task"] != "command":

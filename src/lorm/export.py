@@ -244,9 +244,12 @@ def export_run(
     seeds: tuple[int, ...] = DEFAULT_SELECTION_SEEDS,
     candidates: int = 4,
     log=None,
+    speed_loop: bool = False,
 ) -> Path:
     """Write ``out`` (.zip) and its .json from a checkpoint of ``run_dir``: the one at ``steps``,
-    the best of the last ``candidates`` by rule ``best``, or the latest. Returns ``out``."""
+    the best of the last ``candidates`` by rule ``best``, or the latest. With ``speed_loop`` (task
+    "command" only) the file runs its network in :mod:`lorm.speed_loop`'s default loop wherever
+    it is evaluated (the selection scores the network alone). Returns ``out``."""
     run_dir, out = Path(run_dir), Path(out)
     if out.suffix != ".zip":
         raise ValueError(f"--out {str(out)!r}: a policy file name must end in .zip")
@@ -257,6 +260,7 @@ def export_run(
         raise FileNotFoundError(f"{run_dir} has no complete checkpoint")
     rule = best or "latest"
     check_rule(rule, env_cfg)
+    loop = _loop_entry(speed_loop, env_cfg)
     if steps is not None and best is not None:
         raise ValueError("give --steps or --best, not both")
     scores: dict[int, float] = {}
@@ -298,7 +302,42 @@ def export_run(
     }
     meta["description"] = describe(env_cfg, chosen, run_config.get("init_from"))
     meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]))
+    meta["speed_loop"] = loop
     return write_policy_files(ckpts[chosen] / MODEL, out, meta)
+
+
+def _loop_entry(speed_loop: bool, env_cfg: LormConfig) -> dict | None:
+    """A policy file's ``speed_loop`` entry: the default loop's settings, or None."""
+    from lorm.speed_loop import SpeedLoopConfig
+
+    if not speed_loop:
+        return None
+    if env_cfg.task != "command":
+        raise ValueError(f"the speed loop needs a commanded policy (task command); this one is "
+                         f"task {env_cfg.task!r}")  # fmt: skip
+    return dataclasses.asdict(SpeedLoopConfig())
+
+
+def rewrite_policy(source: Path | str, out: Path | str, speed_loop: bool | None = None) -> Path:
+    """Write the policy file ``source`` (a path or shipped name) again as ``out`` (.zip): the same
+    network and metadata, with its loop set (``speed_loop`` True: the default loop, False: none,
+    None: its own) and the command recorded under ``provenance.rewrite_command``."""
+    from lorm.policies import load_policy, resolve_policy_path
+
+    out = Path(out)
+    if out.suffix != ".zip":
+        raise ValueError(f"--out {str(out)!r}: a policy file name must end in .zip")
+    path = resolve_policy_path(source)
+    if path.is_dir() or path.suffix != ".zip":
+        raise ValueError("a policy file (NAME.zip, or a shipped name) is written again, not "
+                         f"{path}")  # fmt: skip
+    policy = load_policy(path)  # a damaged file fails here, before anything is written
+    meta = dict(policy.meta)
+    if speed_loop is not None:
+        meta["speed_loop"] = _loop_entry(speed_loop, policy.env_config)
+    command = shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None
+    meta["provenance"] = dict(meta.get("provenance") or {}, rewrite_command=command)
+    return write_policy_files(path, out, meta)
 
 
 REGRESSION_SEED = 7  # neither a selection seed nor a reported one

@@ -362,6 +362,7 @@ def export_onnx(policy: Policy, out_path: Path | str, check_obs: np.ndarray | No
             "activations": activations,
         },
         **robot_metadata(policy, sim),
+        "speed_loop": policy.meta.get("speed_loop"),  # the loop Controller runs by default
         "export_check": {
             "observations": len(check_obs),
             "source": source,

@@ -2,7 +2,8 @@
 
 A policy is two files side by side: ``NAME.zip`` (the Stable-Baselines3 PPO model) and
 ``NAME.json`` (format version, observation and action sizes, the env config it was trained with,
-the observation normalisation statistics and training information). Shipped policies live in
+the observation normalisation statistics, training information and, for a commanded policy, the
+forward-speed loop its network runs in by default: ``speed_loop``, :mod:`lorm.speed_loop`). Shipped policies live in
 ``lorm/data/policies``; ``lorm policies`` lists them.
 """
 
@@ -18,6 +19,7 @@ import numpy as np
 from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.envs.core import ACT_DIM, observation_size
 from lorm.run_folder import MODEL, POLICY, is_checkpoint, read_obs_norm
+from lorm.speed_loop import loop_from_metadata
 from lorm.utils import atomic_write_text
 
 FORMAT_VERSION = 1
@@ -57,10 +59,12 @@ def export_policy(checkpoint: Path, out: Path, env_cfg: LormConfig, train_info: 
 
 class Policy:
     """A loaded policy: ``policy(obs) -> actions`` for (N, 71) observations (74 for task
-    "command"), deterministic."""
+    "command"), deterministic: the network alone. ``speed_loop``: the
+    :class:`lorm.speed_loop.SpeedLoopConfig` its file asks evaluations to run it in, or None."""
 
     def __init__(self, path: Path, model, meta: dict):
         self.path, self.model, self.meta = path, model, meta
+        self.speed_loop = loop_from_metadata(meta)
         norm = meta["obs_norm"]
         self.mean = np.asarray(norm["mean"]) if norm["mean"] else None
         self.std = np.sqrt(np.asarray(norm["var"]) + OBS_NORM_EPS) if norm["var"] else None
@@ -91,6 +95,7 @@ class ControllerPolicy:
         self.path, self.meta = controller.path, controller.meta
         self.env_config: LormConfig = config_from_dict(self.meta["env_config"])
         self.name = self.path.stem
+        self.speed_loop = loop_from_metadata(self.meta)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.controller.actions(obs)
@@ -147,6 +152,10 @@ def load_policy(name_or_path: str | Path) -> Policy | ControllerPolicy:
         env_config = config_from_dict(meta["env_config"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"policy metadata {meta_path} has no valid env_config: {exc}") from exc
+    try:
+        loop_from_metadata(meta)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"policy metadata {meta_path} has no valid speed_loop: {exc}") from exc
     obs_dim = observation_size(env_config)
     if meta.get("obs_dim") != obs_dim or meta.get("act_dim") != ACT_DIM:
         raise ValueError(

@@ -13,10 +13,11 @@ measure     v̄ = mean of the observation's torso forward velocity (35-D state e
             cycle, 18 steps = 0.576 s); unchanged by the mirror of state-action symmetry
 integrate   once ``window`` observations are in and while the user's v_x > 0:
             I ← clip(I + k_i · (v_x − v̄) · Δt, −limit, limit), Δt = 0.032 s
-react       once ``kp_window`` observations are in and while the user's v_x > 0, with v̂ the
-            mean torso v_x over the last ``kp_window`` observations (4 steps = 0.128 s):
-            P = k_p · dz(v̂ − v_x), dz(e) = sign(e) · max(|e| − deadband, 0): nothing while
-            the robot walks near its command, a push's speed change passed on beyond it
+react       (off by default, k_p = 0) once ``kp_window`` observations are in and while the
+            user's v_x > 0, with v̂ the mean torso v_x over the last ``kp_window`` observations
+            (4 steps = 0.128 s): P = k_p · dz(v̂ − v_x), dz(e) = sign(e) · max(|e| − deadband,
+            0): nothing while the robot walks near its command, a push's speed change passed on
+            beyond it
 shape       the network sees v_x' = clip(v_x + I + P, vx_range) (the trained range); v_y, ω_z
             and the reference stay the user's
 stop        while the user's v_x is 0 (or below), I = 0 and v_x' = v_x: standing stays standing
@@ -24,12 +25,18 @@ stop        while the user's v_x is 0 (or below), I = 0 and v_x' = v_x: standing
 
 It reads nothing but the observation, so the robot controller (:class:`lorm.controller.Controller`)
 runs the same loop as the simulation (:func:`lorm.evaluation.runner.run_episodes`). Not part of
-the paper: an extension of its commanded task (issue 10), off unless asked for
-(``--speed-loop``).
+the paper: an extension of its commanded task (issue 10), off unless asked for (``--speed-loop``,
+or a policy file written with ``lorm export POLICY --speed-loop --out NEW.zip``, which evaluations
+and the robot controller then run in the loop by default). Measured on the shipped ``walk``
+(docs/RESULTS.md "Run v36", "Run v39", "Run v40"): the integral removes its speed offsets (21
+held-out rows of 21); neither term changes how often the paper's pushes topple it (k_p 1: 80 of
+180 episodes against the network's 82), and k_p 1 adds a fall in the schedule from one start of
+18, so k_p stays 0.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +55,7 @@ class SpeedLoopConfig:
     ki: float = 0.3  # [1/s] integral gain: the correction's rate per m/s of speed error
     limit: float = 0.1  # [m/s] the most the integral adds to or takes from the command
     window: int = NUM_PHASES  # [control steps] the integral's speed is the mean over this many
-    kp: float = 1.0  # [1] proportional gain on the short-window speed beyond the deadband
+    kp: float = 0.0  # [1] proportional gain on the short-window speed beyond the deadband (off)
     deadband: float = 0.15  # [m/s] speed errors within it leave the proportional term at 0
     kp_window: int = 4  # [control steps] the proportional term's speed is the mean over this many
 
@@ -59,6 +66,26 @@ class SpeedLoopConfig:
         number("speed_loop.kp", self.kp, 0.0)
         number("speed_loop.deadband", self.deadband, 0.0, unit="m/s")
         integer("speed_loop.kp_window", self.kp_window, 1)
+
+
+def loop_from_metadata(meta: dict) -> SpeedLoopConfig | None:
+    """The loop a policy file's metadata runs its network in (its ``speed_loop`` entry, written
+    by ``lorm export --speed-loop``), or None; ``ValueError`` for an entry that is not one."""
+    entry = meta.get("speed_loop")
+    if entry is None:
+        return None
+    known = [f.name for f in dataclasses.fields(SpeedLoopConfig)]
+    if not isinstance(entry, dict) or set(entry) - set(known):
+        raise ValueError(f"speed_loop must be null or a table of {', '.join(known)}; got {entry!r}")
+    return SpeedLoopConfig(**entry)
+
+
+def chosen_loop(asked: bool | None, own: SpeedLoopConfig | None) -> SpeedLoopConfig | None:
+    """The loop to run a policy in: its file's own (``own``) unless ``asked`` says otherwise
+    (``--speed-loop``: the file's, else the defaults; ``--no-speed-loop``: none)."""
+    if asked is None:
+        return own
+    return (own or SpeedLoopConfig()) if asked else None
 
 
 class SpeedLoop:
