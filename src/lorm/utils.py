@@ -56,7 +56,8 @@ def torch_threads(n: int) -> Iterator[None]:
     """Run the block with torch's intra-op thread count at ``n`` (restored after); nothing to do
     when torch is not loaded. For a network called on one observation at a time: torch's other
     threads find nothing to share and wait spinning, taking the cores the physics runs on
-    (docs/RESULTS.md "Run v39": two evaluations at once ran at a tenth of their speed)."""
+    (docs/RESULTS.md "Run v39": two evaluations at once on 2 cores, 17 s each with one thread,
+    not done after 150 s with torch's default two)."""
     torch = sys.modules.get("torch")
     if torch is None:
         yield
