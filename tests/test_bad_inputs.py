@@ -185,8 +185,9 @@ CLI_CASES = [
     (["policies", "--refresh-regression", "nope"], "neither a file nor a shipped policy"),
     (["export"], "required: source"),
     (["export", "nope", "--onnx", "x.onnx"], "neither a file nor a shipped policy"),
-    (["export", "fast-plain"], "needs an output: --onnx OUT.onnx"),
-    (["export", "fast-plain", "--out", "x.zip"], "is not a run folder"),
+    (["export", "fast-plain"], "needs an output: --out NAME.zip or --onnx OUT.onnx"),
+    (["export", "fast-plain", "--out", "x.zip", "--best", "speed"], "is not a run folder"),
+    (["export", "fast-plain", "--speed-loop", "--out", "x.zip"], "needs a commanded policy"),
     (
         ["export", "fast-plain", "--onnx", "x.txt"],
         "--onnx 'x.txt': give a file name ending in .onnx",

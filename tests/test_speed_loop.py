@@ -195,7 +195,7 @@ def test_export_writes_a_policy_again_with_its_loop_and_eval_runs_it(tmp_path, c
     assert out.read_bytes() == source.read_bytes()
     old, new = (json.loads(p.with_suffix(".json").read_text()) for p in (source, out))
     assert new["speed_loop"] == dataclasses.asdict(SpeedLoopConfig())
-    assert new["provenance"]["rewrite_command"].startswith("lorm ")
+    assert new["provenance"]["rewrite_command"].split()[0] == "lorm"  # (pytest's argv here)
     for meta in (old, new):
         meta.pop("speed_loop", None), meta["provenance"].pop("rewrite_command", None)
     assert new == old

@@ -825,11 +825,13 @@ def cmd_view(args) -> None:
     viewer = LiveViewer(scene, host=args.host, port=args.port, light=args.light)
     url = viewer.start()
     keys = "arrows: v_x / ω_z, A/D: v_y, space: stop, " if scene.commanded else ""
-    print(f"lorm view: {what} at {url} ({keys}R: restart; Ctrl-C to quit)", flush=True)
     import signal
 
-    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C is ours, not the viewer's
+    # Ctrl-C is ours, not the viewer's, from before the URL is printed: a Ctrl-C right after the
+    # line once reached the viewer's handler, and the exit crashed in its server threads
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
+        print(f"lorm view: {what} at {url} ({keys}R: restart; Ctrl-C to quit)", flush=True)
         viewer.wait()
     except KeyboardInterrupt:
         import os
