@@ -5,10 +5,13 @@ force act on the torso for --duration (8) control steps every 200 (the first at 
 pushes in the 1440-step episode), on plain ground, deterministic actions. Forces rise in steps of --step N from
 --step up to --max-x (fore-aft) or --max-y (sideways); a force counts as withstood when no episode
 of the --seeds start phases falls, and the search along a direction stops at the first force that
-is not withstood.
+is not withstood (with --every-force it tries every force; the largest withstood is still the one
+below the first fall, and each row lists the falls at every force tried: a direction need not be
+monotone).
 
     python bench/push_resistance.py                               # every shipped policy
     python bench/push_resistance.py --policies track-slopes --seeds 3
+    python bench/push_resistance.py --policies walk --seeds 6 --every-force
 
 Prints a markdown table (largest force withstood per direction, and the speed under it) and, last,
 one JSON line with every row.
@@ -25,7 +28,7 @@ import numpy as np
 
 from lorm.envs.config import PushConfig
 from lorm.evaluation.metrics import compute_metrics
-from lorm.evaluation.runner import evaluation_config, run_episode
+from lorm.evaluation.runner import evaluation_config, run_episodes
 from lorm.policies import shipped_policies
 from lorm.terrain import TerrainConfig
 
@@ -41,7 +44,7 @@ def withstands(
 ) -> dict:
     pushes = PushConfig(force_x=force[0], force_y=force[1], random=False, duration=duration)
     cfg = evaluation_config(policy.env_config, terrain=TerrainConfig("plain"), pushes=pushes)
-    metrics = [compute_metrics(run_episode(policy, cfg, steps=steps, seed=s)[0]) for s in seeds]
+    metrics = [compute_metrics(r) for r, _ in run_episodes(policy, cfg, steps, seeds)]
     return {
         "falls": sum(bool(m["fell"]) for m in metrics),
         "mean_speed_mps": float(np.mean([m["mean_speed_mps"] for m in metrics])),
@@ -61,6 +64,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--duration", type=int, default=8, help="control steps of 32 ms per push (default 8)"
     )
+    parser.add_argument(
+        "--every-force", action="store_true",
+        help="try every force up to the largest, not only those up to the first fall",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     at_least(parser, args, seeds=1, steps=1, duration=1)
     positive(parser, args, "step", "max_x", "max_y")
@@ -73,14 +80,17 @@ def main(argv: list[str] | None = None) -> None:
         row = {"policy": policy.name}
         for label, (ux, uy) in DIRECTIONS.items():
             limit = args.max_x if ux else args.max_y
-            best, best_speed = 0.0, None
+            best, best_speed, fell, falls = 0.0, None, False, {}
             for force in np.arange(args.step, limit + 1e-9, args.step):
                 force_xy = (ux * force, uy * force)
                 result = withstands(policy, force_xy, seeds, args.steps, args.duration)
-                if result["falls"]:
+                falls[f"{force:g}"] = result["falls"]
+                fell = fell or result["falls"] > 0
+                if not fell:
+                    best, best_speed = float(force), result["mean_speed_mps"]
+                elif not args.every_force:
                     break
-                best, best_speed = float(force), result["mean_speed_mps"]
-            row[label] = {"max_force_n": best, "mean_speed_mps": best_speed}
+            row[label] = {"max_force_n": best, "mean_speed_mps": best_speed, "falls": falls}
         rows.append(row)
 
     print("| policy | " + " | ".join(DIRECTIONS) + " |")
@@ -97,6 +107,12 @@ def main(argv: list[str] | None = None) -> None:
         f"of {args.duration} steps ({args.duration * 32} ms) every 200 steps from step 100, plain; "
         f"0 N: falls at {args.step:g} N already)"
     )
+    if args.every_force:
+        print("\nfalls of " + str(len(seeds)) + " at each force [N]:")
+        for row in rows:
+            for label in DIRECTIONS:
+                cells = ", ".join(f"{f} N: {n}" for f, n in row[label]["falls"].items())
+                print(f"  {row['policy']} {label}: {cells}")
     print(json.dumps(rows))
 
 

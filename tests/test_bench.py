@@ -72,6 +72,24 @@ def test_push_resistance_runs_pushed_episodes(tiny_policy):
     assert 0 <= result["falls"] <= 2 and np.isfinite(result["mean_speed_mps"])
 
 
+def test_push_resistance_lists_the_falls_at_every_force(tiny_policy, capsys):
+    import push_resistance
+
+    push_resistance.main(["--policies", str(tiny_policy), "--seeds", "1", "--steps", "40",
+                          "--max-x", "4", "--max-y", "2", "--every-force"])  # fmt: skip
+    out = capsys.readouterr().out
+    (row,) = json.loads(out.strip().splitlines()[-1])
+    for label, forces in (("+x (forward)", ["2", "4"]), ("-y (right)", ["2"])):
+        assert list(row[label]["falls"]) == forces  # every force tried, fall or not
+        withstood = 0.0  # the largest force below the first one with a fall
+        for force, falls in row[label]["falls"].items():
+            if falls:
+                break
+            withstood = float(force)
+        assert row[label]["max_force_n"] == withstood
+    assert "falls of 1 at each force [N]:" in out
+
+
 def test_time_to_speed_report_hook_can_stop_a_run(tmp_path):
     import time_to_speed
 
