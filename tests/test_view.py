@@ -201,6 +201,37 @@ def test_policy_scene_with_the_speed_loop_is_the_eval_episode_with_it():
     assert not np.array_equal(with_loop.qpos[40], alone.qpos[40])
 
 
+def test_lorm_view_says_when_it_runs_the_policy_files_loop(tmp_path):
+    """A policy file written with the loop is viewed in it (its URL line says so), and
+    --no-speed-loop views the network alone."""
+    import signal
+    import subprocess
+    import sys
+
+    from lorm.cli import main
+
+    walk = tmp_path / "walk-loop.zip"
+    assert main(["export", "walk", "--speed-loop", "--out", str(walk)]) == 0
+    lines = []
+    for extra in ([], ["--no-speed-loop"]):
+        cmd = [sys.executable, "-c", "import sys; from lorm.cli import main; sys.exit(main())",
+               "view", str(walk), "--port", str(_free_port()), *extra]  # fmt: skip
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            line = ""
+            while "lorm view:" not in line:
+                line = proc.stdout.readline()
+                assert line or proc.poll() is None, proc.stderr.read()
+            proc.send_signal(signal.SIGINT)
+            proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+        assert proc.returncode == 0
+        lines.append(line)
+    assert "command 0.3 0 0, in the speed loop at http" in lines[0]
+    assert "speed loop" not in lines[1]
+
+
 # --- in a real browser ---------------------------------------------------------------------------
 def _browser():
     try:

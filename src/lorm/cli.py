@@ -822,6 +822,8 @@ def cmd_view(args) -> None:
         what = f"policy {policy.name} on {env_cfg.terrain.name}"
         if scene.commanded:
             what += f", command {' '.join(f'{v:g}' for v in scene.command)}"
+        if scene.loop is not None:
+            what += ", in the speed loop"
     viewer = LiveViewer(scene, host=args.host, port=args.port, light=args.light)
     url = viewer.start()
     keys = "arrows: v_x / ω_z, A/D: v_y, space: stop, " if scene.commanded else ""
