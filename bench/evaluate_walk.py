@@ -105,8 +105,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(seeds)}; "
               f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
     every_row = len(conditions) == len(WALK_CONDITIONS) and schedule is not None
+    starts = phases or (schedule or results[0])["start_phases"]  # the drawn ones without phases
     print(json.dumps({
-        "policy": policy.name, "seeds": list(seeds), "start_phases": list(phases or (schedule or results[0])["start_phases"]),
+        "policy": policy.name, "seeds": list(seeds), "start_phases": list(starts),
         "every_phase": args.every_phase, "steps": args.steps,
         "speed_loop": None if loop is None else dataclasses.asdict(loop),
         "passed": sum(r["passed"] for r in results), "rows": len(results),

@@ -250,9 +250,7 @@ def export_run(
     the best of the last ``candidates`` by rule ``best``, or the latest. With ``speed_loop`` (task
     "command" only) the file runs its network in :mod:`lorm.speed_loop`'s default loop wherever
     it is evaluated (the selection scores the network alone). Returns ``out``."""
-    run_dir, out = Path(run_dir), Path(out)
-    if out.suffix != ".zip":
-        raise ValueError(f"--out {str(out)!r}: a policy file name must end in .zip")
+    run_dir, out = Path(run_dir), _policy_out(out)
     run_config = read_run_config(run_dir)
     env_cfg = config_from_dict(run_config["env"])
     ckpts = list_checkpoints(run_dir)
@@ -284,7 +282,7 @@ def export_run(
         "train_command": run_config.get("command"),
         "train_git": run_config.get("git"),
         "run_command": regenerate_command(run_config),
-        "export_command": shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None,
+        "export_command": _lorm_command(),
         **git_state(),
         "robot_checksum": _robot_checksum(env_cfg),
         "reference_sha256": {p.name: file_sha256(p) for p in reference_files(env_cfg)},
@@ -306,15 +304,26 @@ def export_run(
     return write_policy_files(ckpts[chosen] / MODEL, out, meta)
 
 
+def _policy_out(out: Path | str) -> Path:
+    """``--out`` as a path; ``ValueError`` unless it names a policy file (.zip)."""
+    out = Path(out)
+    if out.suffix != ".zip":
+        raise ValueError(f"--out {str(out)!r}: a policy file name must end in .zip")
+    return out
+
+
+def _lorm_command() -> str | None:
+    """The ``lorm`` command line this process runs (recorded in a policy file's provenance)."""
+    return shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None
+
+
 def _loop_entry(speed_loop: bool, env_cfg: LormConfig) -> dict | None:
     """A policy file's ``speed_loop`` entry: the default loop's settings, or None."""
-    from lorm.speed_loop import SpeedLoopConfig
+    from lorm.speed_loop import SpeedLoopConfig, require_command
 
     if not speed_loop:
         return None
-    if env_cfg.task != "command":
-        raise ValueError(f"the speed loop needs a commanded policy (task command); this one is "
-                         f"task {env_cfg.task!r}")  # fmt: skip
+    require_command(env_cfg.task)
     return dataclasses.asdict(SpeedLoopConfig())
 
 
@@ -324,9 +333,7 @@ def rewrite_policy(source: Path | str, out: Path | str, speed_loop: bool | None 
     None: its own) and the command recorded under ``provenance.rewrite_command``."""
     from lorm.policies import load_policy, resolve_policy_path
 
-    out = Path(out)
-    if out.suffix != ".zip":
-        raise ValueError(f"--out {str(out)!r}: a policy file name must end in .zip")
+    out = _policy_out(out)
     path = resolve_policy_path(source)
     if path.is_dir() or path.suffix != ".zip":
         raise ValueError("a policy file (NAME.zip, or a shipped name) is written again, not "
@@ -335,8 +342,7 @@ def rewrite_policy(source: Path | str, out: Path | str, speed_loop: bool | None 
     meta = dict(policy.meta)
     if speed_loop is not None:
         meta["speed_loop"] = _loop_entry(speed_loop, policy.env_config)
-    command = shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None
-    meta["provenance"] = dict(meta.get("provenance") or {}, rewrite_command=command)
+    meta["provenance"] = dict(meta.get("provenance") or {}, rewrite_command=_lorm_command())
     return write_policy_files(path, out, meta)
 
 

@@ -68,6 +68,14 @@ class SpeedLoopConfig:
         integer("speed_loop.kp_window", self.kp_window, 1)
 
 
+def require_command(task: str) -> None:
+    """The loop shapes a command: ``ValueError`` for a policy of another task."""
+    if task != "command":
+        raise ValueError(
+            f"the speed loop needs a commanded policy (task command); this one is task {task!r}"
+        )
+
+
 def loop_from_metadata(meta: dict) -> SpeedLoopConfig | None:
     """The loop a policy file's metadata runs its network in (its ``speed_loop`` entry, written
     by ``lorm export --speed-loop``), or None; ``ValueError`` for an entry that is not one."""
@@ -116,11 +124,7 @@ class SpeedLoop:
         """The loop for a commanded env config (its command entry and trained v_x range)."""
         from lorm.envs.core import observation_structure
 
-        if env_config.task != "command":
-            raise ValueError(
-                f"the speed loop needs a commanded policy (task command); this one is task "
-                f"{env_config.task!r}"
-            )
+        require_command(env_config.task)
         index = observation_structure(env_config)["command"].start
         return cls(config, num_episodes, index, env_config.command.vx_range)
 
