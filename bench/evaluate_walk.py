@@ -10,6 +10,7 @@ selected on seeds 100-102 (``lorm export --best ...``, the rule in its metadata)
     python bench/evaluate_walk.py --policy runs/walk/checkpoints/000005000000 --seeds 0 1 2 3 4
     python bench/evaluate_walk.py --seeds 0 --every-phase         # 18 episodes, one per start
     python bench/evaluate_walk.py --no-speed-loop                 # the network alone
+    python bench/evaluate_walk.py --speed-loop-set kp=1           # the loop, with k_p 1
     python bench/evaluate_walk.py --seeds 0 1 2 --conditions "pushes 10/6 N vx=0.3"   # one row
 
 A deterministic policy's episode depends on its seed only through the reference phase it starts
@@ -37,7 +38,8 @@ from lorm.evaluation.walk_conditions import (
     markdown_table,
     walk_score,
 )
-from lorm.speed_loop import chosen_loop
+from lorm.speed_loop import add_arguments as add_speed_loop_arguments
+from lorm.speed_loop import loop_from_args
 from lorm.viz.plots import plot_command_tracking
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -59,13 +61,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--conditions", nargs="+", metavar="NAME", choices=CONDITION_NAMES,
                     help="run only these rows (default: all); valid: "
                     + ", ".join(repr(n) for n in CONDITION_NAMES))  # fmt: skip
-    ap.add_argument(
-        "--speed-loop",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="run the forward-speed loop (lorm.speed_loop) between command and policy, or not "
-        "(--no-speed-loop) (default: as the policy file says)",
-    )
+    add_speed_loop_arguments(ap)
     args = ap.parse_args(argv)
     at_least(ap, args, seeds=0, steps=1)
     if args.plot and args.conditions and SCHEDULE not in args.conditions:
@@ -73,7 +69,10 @@ def main(argv: list[str] | None = None) -> None:
             f"--plot {args.plot}: the plot is the schedule's; add {SCHEDULE!r} to --conditions"
         )
     policy = policy_option(ap, "--policy", args.policy, task="command")
-    loop = chosen_loop(args.speed_loop, policy.speed_loop)
+    try:
+        loop = loop_from_args(args, policy.speed_loop)
+    except ValueError as exc:
+        ap.error(str(exc))
     seeds, phases = tuple(args.seeds), None
     if args.every_phase:
         seeds = tuple(s for s in args.seeds for _ in range(NUM_PHASES))

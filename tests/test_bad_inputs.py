@@ -188,6 +188,19 @@ CLI_CASES = [
     (["export", "fast-plain"], "needs an output: --out NAME.zip or --onnx OUT.onnx"),
     (["export", "fast-plain", "--out", "x.zip", "--best", "speed"], "is not a run folder"),
     (["export", "fast-plain", "--speed-loop", "--out", "x.zip"], "needs a commanded policy"),
+    (["export", "walk", "--speed-loop-set", "kp=1"], "give --out NAME.zip"),
+    (
+        ["eval", "walk", "--speed-loop-set", "kpp=1"],
+        "--speed-loop-set 'kpp=1': give NAME=VALUE with NAME one of ki, limit, window, kp, "
+        "deadband, kp_window",
+    ),
+    (["eval", "walk", "--speed-loop-set", "kp=-1"], "--speed-loop-set 'kp=-1': speed_loop.kp"),
+    (["eval", "walk", "--speed-loop-set", "window=2.5"], "window must be an integer"),
+    (
+        ["eval", "walk", "--no-speed-loop", "--speed-loop-set", "kp=1"],
+        "cannot go with --no-speed-loop",
+    ),
+    (["eval", "fast-plain", "--speed-loop-set", "kp=1"], "needs a commanded policy"),
     (
         ["export", "fast-plain", "--onnx", "x.txt"],
         "--onnx 'x.txt': give a file name ending in .onnx",

@@ -48,6 +48,9 @@ def test_evaluate_walk_bench_runs_the_speed_loop():
     assert alone["speed_loop"] is None  # walk's file names no loop
     assert loop["conditions"][0]["condition"] == "plain vx=0.1"
     assert loop["conditions"][0]["value"] != alone["conditions"][0]["value"]
+    rows = ("--conditions", "pushes 10/6 N vx=0.3")
+    react = _run("evaluate_walk.py", *args, *rows, "--speed-loop-set", "kp=1", "kp_window=2")
+    assert react["speed_loop"] == dict(loop["speed_loop"], kp=1.0, kp_window=2)
 
 
 def test_evaluate_walk_names_repeated_starts_and_runs_every_phase():

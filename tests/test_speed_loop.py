@@ -23,6 +23,7 @@ from lorm.speed_loop import (
     SpeedLoopConfig,
     chosen_loop,
     loop_from_metadata,
+    parse_setting,
 )
 
 CMD = 71  # the command's v_x in a 74-D observation
@@ -214,6 +215,42 @@ def test_export_writes_a_policy_again_with_its_loop_and_eval_runs_it(tmp_path, c
     assert "the speed loop needs a commanded policy" in err and not (tmp_path / "f.zip").exists()
     assert main(["export", "walk", "--speed-loop"]) == 2
     assert "give --out NAME.zip" in capsys.readouterr().err
+
+
+def test_settings_name_a_field_and_change_the_loop_in_use():
+    assert parse_setting("kp=1") == ("kp", 1.0) and parse_setting("kp_window=6") == ("kp_window", 6)
+    for item, message in (("kpp=1", "NAME one of ki, limit, window, kp, deadband, kp_window"),
+                          ("kp", "give NAME=VALUE"), ("kp=x", "kp must be a number"),
+                          ("window=2.5", "window must be an integer"),
+                          ("kp=-1", "speed_loop.kp must be")):  # fmt: skip
+        with pytest.raises(ValueError, match=re.escape(f"--speed-loop-set {item!r}: ") + ".*"
+                           + re.escape(message)):  # fmt: skip
+            parse_setting(item)
+    own = SpeedLoopConfig(ki=0.1)
+    assert chosen_loop(None, own, {"kp": 1.0}) == SpeedLoopConfig(ki=0.1, kp=1.0)
+    assert chosen_loop(True, None, {"kp": 1.0}) == SpeedLoopConfig(kp=1.0)
+    assert chosen_loop(None, own, {}) is own
+    with pytest.raises(ValueError, match="cannot go with --no-speed-loop"):
+        chosen_loop(False, own, {"kp": 1.0})
+
+
+def test_speed_loop_set_on_eval_and_export(tmp_path, capsys):
+    """--speed-loop-set runs (eval) or writes (export) the loop with those settings changed: a
+    file's own loop keeps its other settings; eval's JSON says which loop ran."""
+    args = ["eval", "walk", "--command", "0.3", "0", "0", "--steps", "30", "--json"]
+    assert main([*args, "--speed-loop-set", "kp=1", "deadband=0.2"]) == 0
+    ran = json.loads(capsys.readouterr().out)["speed_loop"]
+    assert ran == dataclasses.asdict(SpeedLoopConfig(kp=1.0, deadband=0.2))
+    first, second = tmp_path / "a.zip", tmp_path / "b.zip"
+    assert main(["export", "walk", "--speed-loop-set", "kp=1", "--out", str(first)]) == 0
+    assert _file_loop(first) == dataclasses.asdict(SpeedLoopConfig(kp=1.0))
+    assert main(["export", str(first), "--speed-loop-set", "ki=0.1", "--out", str(second)]) == 0
+    assert _file_loop(second) == dataclasses.asdict(SpeedLoopConfig(ki=0.1, kp=1.0))
+    capsys.readouterr()
+    assert main(["export", str(first), "--no-speed-loop", "--speed-loop-set", "kp=2",
+                 "--out", str(tmp_path / "c.zip")]) == 2  # fmt: skip
+    assert "cannot go with --no-speed-loop" in capsys.readouterr().err
+    assert not (tmp_path / "c.zip").exists()
 
 
 def _file_loop(path):

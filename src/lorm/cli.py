@@ -675,30 +675,27 @@ def _untrained_settings(trained, cfg) -> list[str]:
 
 
 def _add_speed_loop_arg(p) -> None:
-    from lorm.speed_loop import SpeedLoopConfig
+    from lorm.speed_loop import add_arguments
 
-    d = SpeedLoopConfig()
-    p.add_argument(
-        "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
-        help="commanded policies: the forward-speed loop between the command and the network "
-        f"(lorm.speed_loop: integral k_i {d.ki:g}/s up to ±{d.limit:g} m/s, proportional k_p "
-        f"{d.kp:g} beyond ±{d.deadband:g} m/s), or --no-speed-loop for the network alone "
-        "(default: as the policy file says)",
-    )  # fmt: skip
+    add_arguments(p)
 
 
 def speed_loop_arg(args, policy):
     """The :class:`lorm.speed_loop.SpeedLoopConfig` to run ``policy`` in: its file's loop unless
-    ``--speed-loop`` (the file's, else the defaults) or ``--no-speed-loop`` (None) says otherwise;
-    ``--speed-loop`` is refused for a policy without a command."""
-    from lorm.speed_loop import chosen_loop
+    ``--speed-loop`` (the file's, else the defaults), ``--speed-loop-set`` (that loop with some
+    settings changed) or ``--no-speed-loop`` (None) says otherwise; either of the first two is
+    refused for a policy without a command."""
+    from lorm.speed_loop import loop_from_args
 
-    asked = getattr(args, "speed_loop", None)
+    asked = getattr(args, "speed_loop", None) or getattr(args, "speed_loop_set", None)
     task = policy.env_config.task
     if asked and task != "command":
         raise CliError(f"--speed-loop needs a commanded policy (task command, e.g. walk); "
                        f"{policy.name} is task {task}")  # fmt: skip
-    return chosen_loop(asked, policy.speed_loop)
+    try:
+        return loop_from_args(args, policy.speed_loop)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def policy_eval_config(args, policy):
@@ -894,6 +891,7 @@ def cmd_export(args) -> None:
     graph for a robot (--onnx)."""
     from lorm.export import export_run
     from lorm.run_folder import CONFIG, is_run, read_run_config
+    from lorm.speed_loop import chosen_loop
 
     source = Path(args.source)
     _out_file("--out", args.out, (".zip",))
@@ -906,9 +904,13 @@ def cmd_export(args) -> None:
             f"--steps and --best pick a checkpoint of a training run; {args.source!r} is not a "
             f"run folder (it has no {CONFIG})"
         )
-    if args.speed_loop is not None and not args.out:
-        raise CliError("--speed-loop and --no-speed-loop set the loop of the file --out writes; "
-                       "give --out NAME.zip")  # fmt: skip
+    if (args.speed_loop is not None or args.speed_loop_set) and not args.out:
+        raise CliError("--speed-loop, --no-speed-loop and --speed-loop-set set the loop of the "
+                       "file --out writes; give --out NAME.zip")  # fmt: skip
+    settings = dict(args.speed_loop_set or ())
+    if settings and args.speed_loop is False:
+        raise CliError("--speed-loop-set sets the speed loop's settings; it cannot go with "
+                       "--no-speed-loop")  # fmt: skip
     if source_is_run:
         read_run_config(source)  # a clear error for a damaged run before anything is written
         if not args.out:
@@ -916,7 +918,8 @@ def cmd_export(args) -> None:
         out = export_run(
             source, Path(args.out), steps=args.steps, best=args.best,
             seeds=tuple(args.select_seeds), candidates=args.candidates,
-            log=lambda line: print(line, file=sys.stderr), speed_loop=bool(args.speed_loop),
+            log=lambda line: print(line, file=sys.stderr),
+            speed_loop=chosen_loop(args.speed_loop, None, settings),
         )  # fmt: skip
         meta = json.loads(out.with_suffix(".json").read_text())
         print(f"wrote {out} and {out.with_suffix('.json').name}: checkpoint "
@@ -927,7 +930,8 @@ def cmd_export(args) -> None:
         from lorm.export import rewrite_policy
 
         try:
-            out = rewrite_policy(source, Path(args.out), speed_loop=args.speed_loop)
+            out = rewrite_policy(source, Path(args.out), speed_loop=args.speed_loop,
+                                 settings=settings)  # fmt: skip
         except (FileNotFoundError, ValueError) as exc:
             raise CliError(f"{args.source}: {exc}") from None
         loop = json.loads(out.with_suffix(".json").read_text()).get("speed_loop")
@@ -1350,12 +1354,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--candidates", type=_integer(1, 1000), default=4,
         help="last checkpoints compared, in [1, 1000] (default %(default)s)",
     )  # fmt: skip
-    p.add_argument(
-        "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
-        help="commanded policies: the file written by --out runs its network in the forward-"
-        "speed loop (lorm.speed_loop's defaults) wherever it is evaluated, viewed or exported to "
-        "the robot, or not (--no-speed-loop) (default: none from a run; a policy file's own)",
-    )  # fmt: skip
+    from lorm.speed_loop import add_arguments
+
+    add_arguments(p, "the file --out writes runs its network, wherever it is evaluated, viewed "
+                  "or exported to the robot,")  # fmt: skip
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser(

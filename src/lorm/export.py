@@ -244,12 +244,13 @@ def export_run(
     seeds: tuple[int, ...] = DEFAULT_SELECTION_SEEDS,
     candidates: int = 4,
     log=None,
-    speed_loop: bool = False,
+    speed_loop=False,
 ) -> Path:
     """Write ``out`` (.zip) and its .json from a checkpoint of ``run_dir``: the one at ``steps``,
     the best of the last ``candidates`` by rule ``best``, or the latest. With ``speed_loop`` (task
-    "command" only) the file runs its network in :mod:`lorm.speed_loop`'s default loop wherever
-    it is evaluated (the selection scores the network alone). Returns ``out``."""
+    "command" only; True: :mod:`lorm.speed_loop`'s default loop, or a ``SpeedLoopConfig``) the
+    file runs its network in that loop wherever it is evaluated (the selection scores the network
+    alone). Returns ``out``."""
     run_dir, out = Path(run_dir), _policy_out(out)
     run_config = read_run_config(run_dir)
     env_cfg = config_from_dict(run_config["env"])
@@ -317,21 +318,32 @@ def _lorm_command() -> str | None:
     return shlex.join(["lorm", *sys.argv[1:]]) if sys.argv else None
 
 
-def _loop_entry(speed_loop: bool, env_cfg: LormConfig) -> dict | None:
-    """A policy file's ``speed_loop`` entry: the default loop's settings, or None."""
+def _loop_entry(speed_loop, env_cfg: LormConfig) -> dict | None:
+    """A policy file's ``speed_loop`` entry: None for no loop (None, False), the default loop's
+    settings for True, a :class:`lorm.speed_loop.SpeedLoopConfig`'s own."""
     from lorm.speed_loop import SpeedLoopConfig, require_command
 
-    if not speed_loop:
+    if speed_loop is None or speed_loop is False:
         return None
     require_command(env_cfg.task)
-    return dataclasses.asdict(SpeedLoopConfig())
+    if not isinstance(speed_loop, SpeedLoopConfig):
+        speed_loop = SpeedLoopConfig()
+    return dataclasses.asdict(speed_loop)
 
 
-def rewrite_policy(source: Path | str, out: Path | str, speed_loop: bool | None = None) -> Path:
+def rewrite_policy(
+    source: Path | str,
+    out: Path | str,
+    speed_loop: bool | None = None,
+    settings: dict | None = None,
+) -> Path:
     """Write the policy file ``source`` (a path or shipped name) again as ``out`` (.zip): the same
     network and metadata, with its loop set (``speed_loop`` True: the default loop, False: none,
-    None: its own) and the command recorded under ``provenance.rewrite_command``."""
+    None: its own; ``settings``, {name: value} of :class:`lorm.speed_loop.SpeedLoopConfig`:
+    its own loop, else the default one, with those changed) and the command recorded under
+    ``provenance.rewrite_command``."""
     from lorm.policies import load_policy, resolve_policy_path
+    from lorm.speed_loop import chosen_loop
 
     out = _policy_out(out)
     path = resolve_policy_path(source)
@@ -340,7 +352,10 @@ def rewrite_policy(source: Path | str, out: Path | str, speed_loop: bool | None 
                          f"{path}")  # fmt: skip
     policy = load_policy(path)  # a damaged file fails here, before anything is written
     meta = dict(policy.meta)
-    if speed_loop is not None:
+    if settings:
+        loop = chosen_loop(speed_loop, policy.speed_loop, settings)
+        meta["speed_loop"] = _loop_entry(loop, policy.env_config)
+    elif speed_loop is not None:
         meta["speed_loop"] = _loop_entry(speed_loop, policy.env_config)
     meta["provenance"] = dict(meta.get("provenance") or {}, rewrite_command=_lorm_command())
     return write_policy_files(path, out, meta)

@@ -27,7 +27,8 @@ It reads nothing but the observation, so the robot controller (:class:`lorm.cont
 runs the same loop as the simulation (:func:`lorm.evaluation.runner.run_episodes`). Not part of
 the paper: an extension of its commanded task (issue 10), off unless asked for (``--speed-loop``,
 or a policy file written with ``lorm export POLICY --speed-loop --out NEW.zip``, which evaluations
-and the robot controller then run in the loop by default). Measured on the shipped ``walk``
+and the robot controller then run in the loop by default; ``--speed-loop-set kp=1 ...`` changes
+its settings on the same commands). Measured on the shipped ``walk``
 (docs/RESULTS.md "Run v36", "Run v39", "Run v40"): the integral removes its speed offsets (21
 held-out rows of 21); neither term changes how often the paper's pushes topple it (k_p 1: 80 of
 180 episodes against the network's 82), and k_p 1 adds a fall in the schedule from one start of
@@ -88,12 +89,80 @@ def loop_from_metadata(meta: dict) -> SpeedLoopConfig | None:
     return SpeedLoopConfig(**entry)
 
 
-def chosen_loop(asked: bool | None, own: SpeedLoopConfig | None) -> SpeedLoopConfig | None:
+SETTINGS_OPTION = "--speed-loop-set"
+SETTING_NAMES = tuple(f.name for f in dataclasses.fields(SpeedLoopConfig))
+
+
+def parse_setting(item: str) -> tuple[str, float | int]:
+    """One ``NAME=VALUE`` of ``--speed-loop-set`` (e.g. ``kp=1``) -> (name, value), checked
+    against :class:`SpeedLoopConfig`'s own limits; ``ValueError`` in one line that names the
+    item as written, and the valid names."""
+    name, sep, text = str(item).partition("=")
+    if not sep or name not in SETTING_NAMES:
+        raise ValueError(f"{SETTINGS_OPTION} {item!r}: give NAME=VALUE with NAME one of "
+                         f"{', '.join(SETTING_NAMES)}")  # fmt: skip
+    kind = type(getattr(SpeedLoopConfig(), name))
+    try:
+        value = kind(text)
+    except ValueError:
+        raise ValueError(f"{SETTINGS_OPTION} {item!r}: {name} must be "
+                         f"{'an integer' if kind is int else 'a number'}") from None  # fmt: skip
+    try:
+        SpeedLoopConfig(**{name: value})
+    except ValueError as exc:
+        raise ValueError(f"{SETTINGS_OPTION} {item!r}: {exc}") from None
+    return name, value
+
+
+def chosen_loop(
+    asked: bool | None, own: SpeedLoopConfig | None, settings: dict | None = None
+) -> SpeedLoopConfig | None:
     """The loop to run a policy in: its file's own (``own``) unless ``asked`` says otherwise
-    (``--speed-loop``: the file's, else the defaults; ``--no-speed-loop``: none)."""
+    (``--speed-loop``: the file's, else the defaults; ``--no-speed-loop``: none). ``settings``
+    (``--speed-loop-set``: {name: value}) change that loop's settings, or the defaults', and
+    imply ``--speed-loop``; with ``--no-speed-loop`` they are a ``ValueError``."""
+    if settings:
+        if asked is False:
+            raise ValueError(f"{SETTINGS_OPTION} sets the speed loop's settings; "
+                             "it cannot go with --no-speed-loop")  # fmt: skip
+        return dataclasses.replace(own or SpeedLoopConfig(), **settings)
     if asked is None:
         return own
     return (own or SpeedLoopConfig()) if asked else None
+
+
+def add_arguments(parser, what: str = "") -> None:
+    """``--speed-loop`` / ``--no-speed-loop`` and ``--speed-loop-set NAME=VALUE ...`` on an
+    argparse parser (``lorm eval``, ``lorm view``, ``lorm export``, bench/evaluate_walk.py);
+    read them back with :func:`chosen_loop` (``args.speed_loop``, ``args.speed_loop_set``)."""
+    import argparse
+
+    d = SpeedLoopConfig()
+    parser.add_argument(
+        "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
+        help=f"commanded policies: {what or 'run the network'} in the forward-speed loop "
+        f"(lorm.speed_loop: integral k_i {d.ki:g}/s up to ±{d.limit:g} m/s, proportional k_p "
+        f"{d.kp:g} beyond ±{d.deadband:g} m/s), or not (--no-speed-loop) (default: as the "
+        "policy file says; none from a run)",
+    )  # fmt: skip
+
+    def setting(item):
+        try:
+            return parse_setting(item)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parser.add_argument(
+        SETTINGS_OPTION, nargs="+", metavar="NAME=VALUE", type=setting, default=None,
+        help="the speed loop with these settings changed (implies --speed-loop), e.g. kp=1 "
+        f"deadband=0.15; NAME one of {', '.join(SETTING_NAMES)} (default: none changed)",
+    )  # fmt: skip
+
+
+def loop_from_args(args, own: SpeedLoopConfig | None) -> SpeedLoopConfig | None:
+    """:func:`chosen_loop` for the options :func:`add_arguments` added."""
+    settings = getattr(args, "speed_loop_set", None)
+    return chosen_loop(getattr(args, "speed_loop", None), own, dict(settings or ()))
 
 
 class SpeedLoop:
