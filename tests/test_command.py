@@ -120,13 +120,26 @@ def test_engine_command_is_clipped_to_the_grid():
 
 def test_grid_lookup_at_a_grid_point_is_the_recorded_cycle():
     grid = load_reference_grid()
-    ix, iy, ia = 2, 1, 2  # x = 20 mm, no side step, no turn: the paper's reference command
+    ix, iy, ia = ENGINE_GRID["x_move_m"].index(0.02), 1, 2  # x 20 mm, no side step or turn
     cmd = np.array([[ENGINE_GRID["x_move_m"][ix] / engine_command(np.array([1.0, 0, 0]))[0], 0, 0]])
     ref = grid.lookup(cmd, symmetrized=False)
     np.testing.assert_allclose(ref["actions"][0], grid.actions[ix, iy, ia], atol=1e-12)
     states = grid.states[ix, iy, ia].copy()
     states[:, YAW] = 0.0
     np.testing.assert_allclose(ref["states"][0], states, atol=1e-12)
+
+
+def test_a_backward_command_gets_the_engines_backward_steps():
+    """v_x < 0 maps to the engine's backward steps (x_move -10 and -20 mm), and every cycle
+    recorded there, with each side step and turn, walked backward (its measured v_x < 0)."""
+    grid = load_reference_grid()
+    assert engine_command(np.array([[-1.0, 0, 0]]))[0, 0] == ENGINE_GRID["x_move_m"][0] == -0.02
+    assert engine_command(np.array([[-0.02, 0, 0]]))[0, 0] < 0
+    backward = {
+        k: v for k, v in grid.metadata["engine_velocity"].items() if float(k.split(",")[0]) < 0
+    }
+    assert len(backward) == 2 * len(ENGINE_GRID["y_move_m"]) * len(ENGINE_GRID["a_move_rad"])
+    assert all(v[0] < 0 for v in backward.values()), backward
 
 
 def test_symmetrized_lookup_mirrors_the_mirrored_command():

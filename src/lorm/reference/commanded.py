@@ -9,9 +9,12 @@ cycle (as :func:`lorm.reference.record.record_reference` does) at every point of
 ω_z [rad/s]) to engine commands with :func:`engine_command` and interpolates the grid's cycles
 multilinearly, per phase.
 
-The grid's engine walks open loop only up to about 0.09 m/s forward, ±0.02 m/s sideways and ±0.5 rad/s
-of turn (docs/RESULTS.md "Commanded reference"); a command beyond that gets the engine's largest step
-in its direction, and the policy has to outperform the reference, as in the paper's fast task.
+The grid's engine walks open loop only up to about 0.09 m/s forward, 0.05-0.1 m/s backward, ±0.02 m/s
+sideways and ±0.5 rad/s of turn (docs/RESULTS.md "Commanded reference"); a command beyond that gets
+the engine's largest step in its direction, and the policy has to outperform the reference, as in
+the paper's fast task. The backward steps (x_move < 0, for v_x < 0) were added on 2026-12-20 (run
+v42); the shipped ``walk`` is trained on v_x >= 0 only, and the grid's cycles at x_move >= 0 are the
+ones it was trained on, bit for bit.
 
 Grid file (``lorm/data/reference_grid_webots.npz``): arrays ``states`` (nx, ny, na, 18, 35),
 ``actions`` (..., 18, 20), ``qpos`` (..., 18, nq), ``qvel`` (..., 18, nv), the grid axes
@@ -45,9 +48,10 @@ FORMAT_VERSION = 1
 PACKAGE_GRID = Path(__file__).resolve().parent.parent / "data" / "reference_grid_webots.npz"
 
 # Engine step commands recorded (FACTS §4a). Every combination of this grid walks open loop; a
-# 25 mm step combined with a side step or turn falls in some combinations (docs/RESULTS.md).
+# 25 mm step combined with a side step or turn falls in some combinations (docs/RESULTS.md). The
+# backward steps walk at 0.01-0.06 m/s (-10 mm) and 0.05-0.10 m/s (-20 mm) backward.
 ENGINE_GRID: dict[str, tuple[float, ...]] = {
-    "x_move_m": (0.0, 0.01, 0.02),
+    "x_move_m": (-0.02, -0.01, 0.0, 0.01, 0.02),
     "y_move_m": (-0.02, 0.0, 0.02),
     "a_move_rad": (-10 * DEG, -5 * DEG, 0.0, 5 * DEG, 10 * DEG),
 }
