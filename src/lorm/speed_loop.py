@@ -32,7 +32,9 @@ its settings on the same commands). Measured on the shipped ``walk``
 (docs/RESULTS.md "Run v36", "Run v39", "Run v40"): the integral removes its speed offsets (21
 held-out rows of 21); neither term changes how often the paper's pushes topple it (k_p 1: 80 of
 180 episodes against the network's 82), and k_p 1 adds a fall in the schedule from one start of
-18, so k_p stays 0.
+18, so k_p stays 0. With networks trained on backward commands too (runs v42-v44, v_x from -0.2
+m/s, where the shaped command can go backward) k_p 1 takes 10-23 of 180 falls away at the
+selection seeds, about what it takes from the shipped ``walk`` there (13); none halves them.
 """
 
 from __future__ import annotations
