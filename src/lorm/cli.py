@@ -908,9 +908,10 @@ def cmd_export(args) -> None:
         raise CliError("--speed-loop, --no-speed-loop and --speed-loop-set set the loop of the "
                        "file --out writes; give --out NAME.zip")  # fmt: skip
     settings = dict(args.speed_loop_set or ())
-    if settings and args.speed_loop is False:
-        raise CliError("--speed-loop-set sets the speed loop's settings; it cannot go with "
-                       "--no-speed-loop")  # fmt: skip
+    try:  # the options' combination; a policy file's own loop is read by rewrite_policy
+        run_loop = chosen_loop(args.speed_loop, None, settings)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     if source_is_run:
         read_run_config(source)  # a clear error for a damaged run before anything is written
         if not args.out:
@@ -919,7 +920,7 @@ def cmd_export(args) -> None:
             source, Path(args.out), steps=args.steps, best=args.best,
             seeds=tuple(args.select_seeds), candidates=args.candidates,
             log=lambda line: print(line, file=sys.stderr),
-            speed_loop=chosen_loop(args.speed_loop, None, settings),
+            speed_loop=run_loop,
         )  # fmt: skip
         meta = json.loads(out.with_suffix(".json").read_text())
         print(f"wrote {out} and {out.with_suffix('.json').name}: checkpoint "

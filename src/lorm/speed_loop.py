@@ -71,6 +71,9 @@ class SpeedLoopConfig:
         integer("speed_loop.kp_window", self.kp_window, 1)
 
 
+SETTING_NAMES = tuple(f.name for f in dataclasses.fields(SpeedLoopConfig))
+
+
 def require_command(task: str) -> None:
     """The loop shapes a command: ``ValueError`` for a policy of another task."""
     if task != "command":
@@ -85,14 +88,14 @@ def loop_from_metadata(meta: dict) -> SpeedLoopConfig | None:
     entry = meta.get("speed_loop")
     if entry is None:
         return None
-    known = [f.name for f in dataclasses.fields(SpeedLoopConfig)]
-    if not isinstance(entry, dict) or set(entry) - set(known):
-        raise ValueError(f"speed_loop must be null or a table of {', '.join(known)}; got {entry!r}")
+    if not isinstance(entry, dict) or set(entry) - set(SETTING_NAMES):
+        raise ValueError(
+            f"speed_loop must be null or a table of {', '.join(SETTING_NAMES)}; got {entry!r}"
+        )
     return SpeedLoopConfig(**entry)
 
 
 SETTINGS_OPTION = "--speed-loop-set"
-SETTING_NAMES = tuple(f.name for f in dataclasses.fields(SpeedLoopConfig))
 
 
 def parse_setting(item: str) -> tuple[str, float | int]:
