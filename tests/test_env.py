@@ -502,6 +502,46 @@ def test_bad_config_names_the_field(field, value):
             gymnasium.make(ENV_ID, **{field: value})
 
 
+@pytest.mark.parametrize("recovery", ["imitation", "all"])
+def test_push_recovery_window_pays_in_full(recovery):
+    """PushConfig.recovery_steps: from each push's start, for that many steps, the total counts
+    R_I = 1 (and with recovery="all" the velocity reward at its maximum, 50 L_max for ``fast``);
+    outside the window it is Eq. 19 with the measured terms. The physics is untouched."""
+    pushes = PushConfig(force_x=5.0, random=False, interval=10, duration=3, start=2)
+    freed = dataclasses.replace(pushes, recovery_steps=6, recovery=recovery)
+    plain, free = _env(init="fsi", pushes=pushes), _env(init="fsi", pushes=freed)
+    plain.reset(seed=0)
+    free.reset(seed=0)
+    rng = np.random.default_rng(1)
+    below_max = 0  # window steps where paying the velocity maximum is a change
+    for k in range(20):
+        action = rng.uniform(-0.5, 0.5, 12)
+        obs_a, reward_a, *_, info_a = plain.step(action)
+        obs_b, reward_b, *_, info_b = free.step(action)
+        np.testing.assert_array_equal(obs_a, obs_b)  # same physics, same observation
+        assert info_a["reward_imitation"] == info_b["reward_imitation"]
+        in_window = k >= 2 and (k - 2) % 10 < 6  # steps 2-7 and 12-17
+        if in_window:
+            assert info_b["reward_imitation"] < 1.0  # so paying 1 is a change
+            task = info_b["reward_task"]
+            if recovery == "all":
+                below_max += info_b["reward_r_velocity"] < 50.0 * free.config.l_max
+                task = 50.0 * free.config.l_max + info_b["reward_heading_penalty"]
+            assert reward_b == pytest.approx(0.62 + 0.38 * task, rel=1e-12)
+        else:
+            assert reward_b == reward_a, f"step {k}"
+    assert recovery == "imitation" or below_max >= 3
+
+
+def test_bad_push_recovery_steps():
+    with pytest.raises(ValueError, match=r"pushes.recovery_steps must be in \[0, interval=10\]"):
+        PushConfig(force_x=1.0, interval=10, recovery_steps=11)
+    with pytest.raises(ValueError, match="pushes.recovery_steps must be an integer"):
+        PushConfig(force_x=1.0, recovery_steps=2.5)
+    with pytest.raises(ValueError, match="pushes.recovery must be one of imitation, all; got 'x'"):
+        PushConfig(force_x=1.0, recovery="x")
+
+
 def test_bad_reward_weights():
     with pytest.raises(ValueError, match="rewards.imitation"):
         LormConfig(rewards=RewardWeights(imitation=0.7, task=0.38))

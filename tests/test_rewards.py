@@ -17,6 +17,7 @@ from lorm.rewards import (
     imitation_terms,
     joint_weights,
     track_velocity_reward,
+    velocity_reward_max,
 )
 from lorm.robot.constants import CONTROL_DT, CONTROLLED_JOINTS, DEG, JOINT_INDEX
 from lorm.robot.state import STATE_DIM, STATE_LAYOUT
@@ -250,3 +251,11 @@ def test_reward_sum(task):
         if terminated or truncated:
             break
     assert checked >= 5
+
+
+def test_velocity_reward_max_per_task():
+    assert velocity_reward_max(dataclasses.replace(CFG, l_max=0.02)) == pytest.approx(1.0)
+    assert velocity_reward_max(dataclasses.replace(CFG, task="track")) == 1.0
+    cmd = LormConfig(task="command")
+    c = cmd.command
+    assert velocity_reward_max(cmd) == pytest.approx(c.vx_weight + c.vy_weight + c.wz_weight)

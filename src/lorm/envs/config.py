@@ -31,6 +31,7 @@ TASKS = ("fast", "track", "command")
 SYMMETRY_MODES = ("none", "reference", "reference+state-action")
 INIT_MODES = ("rsi", "fsi")
 PUSH_AXES = ("one", "both")
+PUSH_RECOVERY = ("imitation", "all")  # what PushConfig.recovery_steps pays in full
 COMMAND_REFERENCES = ("grid", "fixed")
 
 
@@ -57,7 +58,16 @@ class PushConfig:
     from the left or right") each push is either fore-aft, uniform in [-force_x, force_x], or
     sideways, uniform in [-force_y, force_y], the axis drawn with equal odds (only axes whose force
     is not zero). With ``axes="both"`` each push draws both components at once. Without
-    ``random`` every push is exactly (force_x, force_y)."""
+    ``random`` every push is exactly (force_x, force_y).
+
+    ``recovery_steps`` (ours, not the paper's; 0 = off) frees the legs after a push: for that many
+    control steps from each push's start the imitation reward pays in full (R_I = 1 in Eq. 19,
+    whatever the pose), so stepping away from the reference cycle to catch a push costs nothing.
+    With ``recovery="all"`` the velocity terms pay their maximum too (the command's three terms,
+    Eq. 20's 50 L_max, Eq. 21's 1), so that in the window only staying up counts; the heading
+    penalty (Eq. 22) stays. Zeroing w_I instead would leave only the task terms, which go negative
+    while a push slows the robot, and make a fall pay more than a slow recovery. It changes the
+    reward, never the physics or what an evaluation measures."""
 
     force_x: float = 0.0  # [N] paper: up to 10 N fore-aft
     force_y: float = 0.0  # [N] paper: up to 6 N sideways
@@ -66,11 +76,17 @@ class PushConfig:
     start: int = 100  # [control steps] step of the first push
     random: bool = True
     axes: str = "one"  # random pushes: "one" axis at a time (the paper's) or "both" together
+    recovery_steps: int = 0  # [control steps] imitation pays in full from each push's start
+    recovery: str = "imitation"  # what the window pays in full: "imitation" or "all" (+ velocity)
 
     def __post_init__(self) -> None:
         if not isinstance(self.axes, str) or self.axes not in PUSH_AXES:
             raise ValueError(
                 f"pushes.axes must be one of {', '.join(PUSH_AXES)}; got {self.axes!r}"
+            )
+        if not isinstance(self.recovery, str) or self.recovery not in PUSH_RECOVERY:
+            raise ValueError(
+                f"pushes.recovery must be one of {', '.join(PUSH_RECOVERY)}; got {self.recovery!r}"
             )
         for name in ("force_x", "force_y"):
             force = getattr(self, name)
@@ -78,7 +94,7 @@ class PushConfig:
                 raise ValueError(
                     f"pushes.{name} must be a finite force in [-1000, 1000] N; got {force!r}"
                 )
-        for name in ("interval", "duration", "start"):
+        for name in ("interval", "duration", "start", "recovery_steps"):
             if not is_integer(getattr(self, name)):
                 raise ValueError(f"pushes.{name} must be an integer; got {getattr(self, name)!r}")
         flag("pushes.random", self.random)
@@ -91,6 +107,11 @@ class PushConfig:
             raise ValueError(
                 "pushes need interval >= 1, 0 <= duration <= interval and start >= 0; "
                 f"got interval={self.interval}, duration={self.duration}, start={self.start}"
+            )
+        if not 0 <= self.recovery_steps <= self.interval:
+            raise ValueError(
+                f"pushes.recovery_steps must be in [0, interval={self.interval}] control steps; "
+                f"got {self.recovery_steps}"
             )
 
     @property

@@ -151,6 +151,7 @@ class LormBatch:
         self.steps = np.zeros(n, dtype=np.int64)
         self.prev_x = np.zeros(n)
         self.push = np.zeros((n, 3))
+        self.recovering = np.zeros(n, dtype=bool)  # in a push's recovery window this step
         self.state = np.zeros((n, STATE_DIM))
         self.rngs = [
             np.random.default_rng(None if config.seed is None else config.seed + i)
@@ -494,6 +495,8 @@ class LormBatch:
         if not p.enabled:
             return
         k = self.steps - p.start
+        if p.recovery_steps:
+            self.recovering = (k >= 0) & (k % p.interval < p.recovery_steps)
         active = (k >= 0) & (k % p.interval < p.duration)
         starting = active & (k % p.interval == 0)
         for i in np.flatnonzero(starting):
@@ -581,8 +584,9 @@ class LormBatch:
             ref_state = self.reference.states[self.phase]
             velocity = None
         self.prev_x = x.copy()
+        free = self.recovering if self.config.pushes.recovery_steps else None
         terms: RewardTerms = compute_rewards(
-            self.state, ref_state, forward_step, self.config, velocity
+            self.state, ref_state, forward_step, self.config, velocity, free
         )
         reward = np.where(ok, terms.total, 0.0)
 

@@ -115,11 +115,26 @@ class RewardTerms:
         return {f"reward_{k}": v for k, v in self.__dict__.items()}
 
 
-def compute_rewards(state, ref_state, forward_step, config, velocity=None) -> RewardTerms:
+def velocity_reward_max(config) -> float:
+    """The largest velocity reward one step can earn: Eq. 20's 50 L_max (``fast``), Eq. 21's 1
+    (``track``), the sum of the command's three term weights (``command``)."""
+    if config.task == "fast":
+        return 50.0 * config.l_max
+    if config.task == "track":
+        return 1.0
+    c = config.command
+    return c.vx_weight + c.vy_weight + c.wz_weight
+
+
+def compute_rewards(
+    state, ref_state, forward_step, config, velocity=None, recovering=None
+) -> RewardTerms:
     """All reward terms for (N, 35) states reached after a step, their references at the new phase,
     and the forward displacement dx (N,) [m] of the step. Task "command" passes ``velocity``, the
     weighted sum of :func:`command_velocity_terms` (its yaw in ``state`` is from the commanded
-    heading)."""
+    heading). Where the (N,) bool ``recovering`` is set (a push's recovery window,
+    ``PushConfig.recovery_steps``) the total counts R_I as 1 and, with ``recovery="all"``, the
+    velocity reward as :func:`velocity_reward_max`; the terms returned stay the measured ones."""
     w = config.rewards
     r_joints, r_com, r_euler = imitation_terms(state, ref_state, w.shoulder_joint, w.leg_joint)
     imitation = w.joints * r_joints + w.com * r_com + w.euler * r_euler
@@ -133,5 +148,12 @@ def compute_rewards(state, ref_state, forward_step, config, velocity=None) -> Re
         state[:, _EULER.start + 2], config.heading_penalty_deg, w.heading_penalty
     )
     task = r_velocity + penalty
-    total = w.imitation * imitation + w.task * task
+    if recovering is None:
+        total = w.imitation * imitation + w.task * task
+    else:
+        paid_imitation = np.where(recovering, 1.0, imitation)
+        paid_task = task
+        if config.pushes.recovery == "all":
+            paid_task = np.where(recovering, velocity_reward_max(config) + penalty, task)
+        total = w.imitation * paid_imitation + w.task * paid_task
     return RewardTerms(r_joints, r_com, r_euler, imitation, r_velocity, penalty, task, total)
