@@ -461,6 +461,25 @@ def test_init_from_loads_the_policys_networks_and_normalisation(trained_run):
     changed = model.policy.state_dict()
     assert torch.equal(changed["log_std"], torch.full_like(theirs["log_std"], -2.5))
     assert all(torch.equal(changed[k], theirs[k]) for k in theirs if k != "log_std")
+    # The same scale changes nothing; another one keeps the Gaussian over joint biases [rad].
+    old = source.env_config.action_scale
+    start_from_policy(model, venv, source, action_scale=old)
+    assert all(torch.equal(model.policy.state_dict()[k], theirs[k]) for k in theirs)
+    x = torch.as_tensor(venv.normalize_obs(venv.get_original_obs()), dtype=torch.float32)
+
+    def gaussian(m):
+        with torch.no_grad():
+            d = m.policy.get_distribution(x).distribution
+        return d.mean.numpy(), d.stddev.numpy()
+
+    mean, std = gaussian(source.model)
+    start_from_policy(model, venv, source, action_scale=2.5 * old)
+    new_mean, new_std = gaussian(model)
+    np.testing.assert_allclose(new_mean * 2.5 * old, mean * old, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(new_std * 2.5 * old, std * old, rtol=1e-5)
+    assert not np.allclose(new_mean, mean)
+    value = "value_net.weight"  # the value network is the policy's own
+    assert torch.equal(model.policy.state_dict()[value], theirs[value])
     venv.close()
 
 

@@ -205,13 +205,27 @@ def initial_policy(env_cfg: LormConfig, cfg: TrainConfig, where: str | None = No
     return policy
 
 
-def start_from_policy(model, venv, policy, log_std: float | None = None) -> None:
+def start_from_policy(
+    model, venv, policy, log_std: float | None = None, action_scale: float | None = None
+) -> None:
     """Load ``policy``'s networks (and log std, or ``log_std`` on every action where given) into
     ``model`` and its observation normalisation into ``venv``: the running statistics continue as
-    if they had seen the policy's training samples (its ``train.steps``)."""
+    if they had seen the policy's training samples (its ``train.steps``).
+
+    An ``action_scale`` [rad] other than the one the policy was trained with rescales the action
+    network's output layer and shifts the log std by log(old / new), so that the fine-tuning starts
+    from the same Gaussian over joint biases (Eq. 18) in radians; only where the policy's outputs
+    passed ±1, and were clipped to ± the old scale, does the start differ (up to ± the new one)."""
     import torch
 
     model.policy.load_state_dict(policy.model.policy.state_dict())
+    old = policy.env_config.action_scale
+    if action_scale is not None and action_scale != old:
+        ratio = old / action_scale
+        with torch.no_grad():
+            model.policy.action_net.weight.mul_(ratio)
+            model.policy.action_net.bias.mul_(ratio)
+            model.policy.log_std.add_(float(np.log(ratio)))
     if log_std is not None:
         with torch.no_grad():
             model.policy.log_std.fill_(log_std)
@@ -611,7 +625,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
             tensorboard_log=str(tensorboard_dir(run_dir)), seed=cfg.seed, device="cpu", verbose=0,
         )  # fmt: skip
         if start is not None:
-            start_from_policy(model, venv, start, cfg.init_log_std)
+            start_from_policy(model, venv, start, cfg.init_log_std, env_cfg.action_scale)
     remaining = cfg.total_steps - start_steps
     if remaining > 0:
         callback = ProgressCallback(
