@@ -31,7 +31,9 @@ class TrainConfig:
     # None: fresh networks. A policy (a .zip with its .json, a run folder, a checkpoint folder
     # RUN/checkpoints/<steps> or a shipped name): the run starts from its policy and value networks
     # (the Gaussian's log std included) and its observation normalisation (fine-tuning). Its task,
-    # observation size and network shape must be this run's; the optimizer starts afresh.
+    # observation size and network shape must be this run's; the optimizer starts afresh. With
+    # another env action_scale the action layer and log std are rescaled to the same joint biases
+    # in radians (lorm.training.train.start_from_policy).
     init_from: str | None = None
     # None: a fine-tuning keeps the initial policy's log std. A number: every action's log std is
     # set to it before the first rollout (the exploration noise of the fine-tuning; needs init_from).
