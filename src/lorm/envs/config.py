@@ -67,7 +67,7 @@ class PushConfig:
     Eq. 20's 50 L_max, Eq. 21's 1), so that in the window only staying up counts; the heading
     penalty (Eq. 22) stays. Zeroing w_I instead would leave only the task terms, which go negative
     while a push slows the robot, and make a fall pay more than a slow recovery. It changes the
-    reward, never the physics or what an evaluation measures."""
+    reward, never the physics, the observations or an evaluation's metrics."""
 
     force_x: float = 0.0  # [N] paper: up to 10 N fore-aft
     force_y: float = 0.0  # [N] paper: up to 6 N sideways
