@@ -118,6 +118,12 @@ class PushConfig:
     def enabled(self) -> bool:
         return self.force_x != 0.0 or self.force_y != 0.0
 
+    def in_window(self, steps, length: int):
+        """(N,) bool for (N,) step counters: whether each step lies within ``length`` control steps
+        of a push's start (``duration``: a push acts; ``recovery_steps``: its reward window)."""
+        k = steps - self.start
+        return (k >= 0) & (k % self.interval < length)
+
 
 def _tuple(obj, name: str, length: int | None = None, prefix: str = "") -> None:
     """Store a list given for a tuple field (JSON, TOML) as a tuple; check its length."""

@@ -151,7 +151,6 @@ class LormBatch:
         self.steps = np.zeros(n, dtype=np.int64)
         self.prev_x = np.zeros(n)
         self.push = np.zeros((n, 3))
-        self.recovering = np.zeros(n, dtype=bool)  # in a push's recovery window this step
         self.state = np.zeros((n, STATE_DIM))
         self.rngs = [
             np.random.default_rng(None if config.seed is None else config.seed + i)
@@ -494,11 +493,8 @@ class LormBatch:
         p = self.config.pushes
         if not p.enabled:
             return
-        k = self.steps - p.start
-        if p.recovery_steps:
-            self.recovering = (k >= 0) & (k % p.interval < p.recovery_steps)
-        active = (k >= 0) & (k % p.interval < p.duration)
-        starting = active & (k % p.interval == 0)
+        active = p.in_window(self.steps, p.duration)
+        starting = active & p.in_window(self.steps, 1)
         for i in np.flatnonzero(starting):
             if not p.random:
                 self.push[i] = (p.force_x, p.force_y, 0.0)
@@ -541,6 +537,10 @@ class LormBatch:
         targets = self.joint_targets(actions)
         self._update_pushes()
         push_now = self.push.copy()
+        p = self.config.pushes
+        recovering = (
+            p.in_window(self.steps, p.recovery_steps) if p.enabled and p.recovery_steps else None
+        )
         start_time = self.time.copy()
         prev_xy = self.qpos[:, 0:2].copy() if self.commanded else None
         diverged = np.zeros(self.num_envs, dtype=bool)
@@ -584,9 +584,8 @@ class LormBatch:
             ref_state = self.reference.states[self.phase]
             velocity = None
         self.prev_x = x.copy()
-        free = self.recovering if self.config.pushes.recovery_steps else None
         terms: RewardTerms = compute_rewards(
-            self.state, ref_state, forward_step, self.config, velocity, free
+            self.state, ref_state, forward_step, self.config, velocity, recovering
         )
         reward = np.where(ok, terms.total, 0.0)
 
