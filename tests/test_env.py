@@ -402,11 +402,14 @@ def test_random_pushes_are_bounded_and_constant_during_a_push():
     assert not np.array_equal(forces[0], forces[5])  # a new draw for each push
 
 
-def _push_draws(axes: str, fx: float = 10.0, fy: float = 6.0, pushes: int = 40) -> np.ndarray:
+def _push_draws(
+    axes: str, fx: float = 10.0, fy: float = 6.0, pushes: int = 40, min_scale: float = 0.0
+) -> np.ndarray:
     """The force of each of ``pushes`` random pushes (one step each, every step)."""
     cfg = PushConfig(
-        force_x=fx, force_y=fy, random=True, axes=axes, interval=1, duration=1, start=0
-    )
+        force_x=fx, force_y=fy, random=True, axes=axes, interval=1, duration=1, start=0,
+        min_scale=min_scale,
+    )  # fmt: skip
     env = _env(init="fsi", pushes=cfg)
     env.reset(seed=7)
     forces = []
@@ -434,6 +437,26 @@ def test_random_pushes_along_one_axis_at_a_time():
 def test_random_pushes_on_both_axes_together():
     forces = _push_draws("both")
     assert np.all((forces[:, 0] != 0) & (forces[:, 1] != 0))
+
+
+def test_random_pushes_min_scale_keeps_them_large():
+    """PushConfig.min_scale: every size in [min_scale, 1] x force, both signs drawn; the same
+    generator draws as without it, so each push keeps its sign and only its size grows."""
+    paper = _push_draws("both", pushes=60)
+    large = _push_draws("both", pushes=60, min_scale=0.6)
+    for axis, force in ((0, 10.0), (1, 6.0)):
+        size = np.abs(large[:, axis])
+        assert np.all(size >= 0.6 * force - 1e-9) and np.all(size <= force + 1e-9)
+        assert np.any(large[:, axis] > 0) and np.any(large[:, axis] < 0)
+        np.testing.assert_array_equal(np.sign(large[:, axis]), np.sign(paper[:, axis]))
+        np.testing.assert_allclose(size, 0.6 * force + 0.4 * np.abs(paper[:, axis]))
+    assert np.mean(np.abs(paper[:, 0]) < 6.0) > 0.3  # the paper's draw is often small
+
+
+def test_bad_push_min_scale():
+    for bad in (-0.1, 1.5, "big"):
+        with pytest.raises(ValueError, match=r"pushes.min_scale must be in \[0, 1\]"):
+            PushConfig(force_x=1.0, min_scale=bad)
 
 
 def test_no_pushes_by_default():

@@ -60,6 +60,11 @@ class PushConfig:
     is not zero). With ``axes="both"`` each push draws both components at once. Without
     ``random`` every push is exactly (force_x, force_y).
 
+    ``min_scale`` (ours, not the paper's; 0 = off) keeps random pushes large: each component's size
+    is uniform in [min_scale × force, force], either sign with even odds, so that the pushes that
+    topple a walk are drawn more often than the paper's uniform draw gives them (at 0.6 every
+    fore-aft push is 6-10 N).
+
     ``recovery_steps`` (ours, not the paper's; 0 = off) frees the legs after a push: for that many
     control steps from each push's start the imitation reward pays in full (R_I = 1 in Eq. 19,
     whatever the pose), so stepping away from the reference cycle to catch a push costs nothing.
@@ -76,6 +81,7 @@ class PushConfig:
     start: int = 100  # [control steps] step of the first push
     random: bool = True
     axes: str = "one"  # random pushes: "one" axis at a time (the paper's) or "both" together
+    min_scale: float = 0.0  # random pushes' smallest size, a fraction of force_x / force_y
     recovery_steps: int = 0  # [control steps] imitation pays in full from each push's start
     recovery: str = "imitation"  # what the window pays in full: "imitation" or "all" (+ velocity)
 
@@ -98,6 +104,8 @@ class PushConfig:
             if not is_integer(getattr(self, name)):
                 raise ValueError(f"pushes.{name} must be an integer; got {getattr(self, name)!r}")
         flag("pushes.random", self.random)
+        if not (is_number(self.min_scale) and 0.0 <= self.min_scale <= 1.0):
+            raise ValueError(f"pushes.min_scale must be in [0, 1]; got {self.min_scale!r}")
         if (
             self.interval < 1
             or self.duration < 0

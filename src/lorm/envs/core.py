@@ -502,6 +502,9 @@ class LormBatch:
             rng = self.rngs[i]
             fx = rng.uniform(-p.force_x, p.force_x)
             fy = rng.uniform(-p.force_y, p.force_y)
+            if p.min_scale:  # sizes in [min_scale, 1] x force, the sign kept: the same draws
+                fx = np.sign(fx) * (p.min_scale * abs(p.force_x) + (1 - p.min_scale) * abs(fx))
+                fy = np.sign(fy) * (p.min_scale * abs(p.force_y) + (1 - p.min_scale) * abs(fy))
             if self.config.randomization.ramp_steps:  # the curriculum grows the pushes too
                 fx, fy = fx * self.strength, fy * self.strength
             if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways, even odds
