@@ -90,6 +90,38 @@ def test_push_resistance_lists_the_falls_at_every_force(tiny_policy, capsys):
     assert "falls of 1 at each force [N]:" in out
 
 
+def test_push_falls_bins_each_push_by_direction_and_size():
+    import push_falls
+
+    cases = {(9.2, 0): "forward 8-10 N", (-7.0, 0): "backward 6-8 N", (-6.0, 0): "backward 0-6 N",
+             (0, -4.0): "sideways 3-6 N", (0, 2.5): "sideways 0-3 N", (12.0, 0): "forward above 10 N"}  # fmt: skip
+    for force, name in cases.items():
+        assert push_falls.push_bin(force) == name
+    force = np.zeros((12, 3))
+    force[2:4, 0], force[7:9, 1] = -8.0, 3.0
+    np.testing.assert_array_equal(push_falls.push_starts(force, 11), [2, 7])
+    np.testing.assert_array_equal(push_falls.push_starts(force, 5), [2])
+    assert len(push_falls.push_starts(force, 1)) == 0
+
+
+def test_push_falls_counts_the_walk_under_pushes(capsys):
+    """The shipped walk from every start at one seed: the paper's first push (step 100) is met by
+    all 18 episodes, and a fixed 10 N backward push topples it far more often than 2 N (which it
+    withstands from every start, docs/RESULTS.md)."""
+    import push_falls
+
+    push_falls.main(["--policy", "walk", "--seeds", "0", "--steps", "150"])
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["episodes"] == 18 and summary["falls_before_any_push"] == 0
+    assert sum(row["pushes"] for row in summary["by_last_push"].values()) == 18
+    after = sum(row["falls_after"] for row in summary["by_last_push"].values())
+    assert after == summary["falls"]
+    from lorm.policies import load_policy
+
+    falls = push_falls.falls_under_fixed(load_policy("walk"), [-10.0, 2.0], [0], steps=200)
+    assert falls["2"] == 0 and falls["-10"] >= 12
+
+
 def test_time_to_speed_report_hook_can_stop_a_run(tmp_path):
     import time_to_speed
 
@@ -256,6 +288,10 @@ def test_time_to_speed_parses_each_field_as_its_type():
         ("straightness", ["--steps", "-5"], "--steps must be >= 1; got -5"),
         ("push_resistance", ["--step", "0"], "--step must be > 0; got 0.0"),
         ("push_resistance", ["--max-x", "inf"], "--max-x must be > 0; got inf"),
+        ("push_falls", ["--seeds", "-1"], "--seeds must be >= 0; got -1"),
+        ("push_falls", ["--fixed", "0"], "--fixed must be forces in [-100, 100] N, not 0; got 0.0"),
+        ("push_falls", ["--vx", "2"], "--vx must be in [0, 1] m/s; got 2.0"),
+        ("push_falls", ["--policy", "nope"], "--policy: policy 'nope' is neither a file nor"),
         ("kill_resume", ["--runs", "0"], "--runs must be >= 1; got 0"),
         ("precision_divergence", ["--policy", "nope"], "--policy: policy 'nope' is neither"),
         ("servo_step_response", ["--steps", "0"], "--steps must be >= 1; got 0"),

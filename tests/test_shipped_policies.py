@@ -93,3 +93,26 @@ def test_rebuild_script_selects_each_policy_by_its_recorded_rule():
     for name, path in SHIPPED.items():
         recorded = json.loads(path.with_suffix(".json").read_text())["selection"]["rule"]
         assert rules[name] == recorded, f"{name}: script {rules[name]}, shipped {recorded}"
+
+
+def test_every_example_config_reads():
+    """Each training config under examples/ (the shipped recipes, the push probe) reads into valid
+    env and training settings, as `lorm train --config` reads it; the probe's steps hold the
+    command at 0.3 m/s and chain each from the one before (examples/push-probe/run.sh)."""
+    from pathlib import Path
+
+    from lorm.cli import build_parser, train_configs
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    configs = sorted(examples.rglob("*.toml"))
+    probe = sorted((examples / "push-probe").glob("*.toml"))
+    assert len(probe) == 7 and set(probe) < set(configs)
+    before = "walk"
+    for config in configs:
+        args = build_parser().parse_args(["train", "--config", str(config), "--out", "runs/x"])
+        env_cfg, train_cfg = train_configs(args)
+        if config in probe:
+            assert env_cfg.command.fixed == (0.3, 0.0, 0.0), config
+            assert env_cfg.pushes.recovery == "all" and env_cfg.pushes.recovery_steps == 40
+            assert train_cfg.init_from == before, config
+            before = f"runs/push-probe/{config.stem}/policy.zip"
