@@ -114,8 +114,11 @@ def main(argv: list[str] | None = None) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--policy", default="walk", help="a shipped name, a file or a run folder")
-    parser.add_argument("--seeds", type=int, nargs="+", default=list(range(10)))
-    parser.add_argument("--steps", type=int, default=1440)
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", default=list(range(10)),
+        help="seeds, each from all 18 starts (default: the held-out 0-9; selection: 100-109)",
+    )  # fmt: skip
+    parser.add_argument("--steps", type=int, default=1440, help="control steps per episode")
     parser.add_argument("--vx", type=float, default=0.3, help="command of a walk [m/s]")
     parser.add_argument(
         "--fixed", type=float, nargs="+", metavar="N",
