@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 from lorm.envs.core import NUM_PHASES
+from lorm.evaluation.runner import every_start
 from lorm.evaluation.walk_conditions import (
     WALK_CONDITIONS,
     evaluate_conditions,
@@ -75,8 +76,7 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(str(exc))
     seeds, phases = tuple(args.seeds), None
     if args.every_phase:
-        seeds = tuple(s for s in args.seeds for _ in range(NUM_PHASES))
-        phases = tuple(p for _ in args.seeds for p in range(NUM_PHASES))
+        seeds, phases = every_start(args.seeds)
     start = time.perf_counter()
 
     logged: list[dict] = []

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lorm.evaluation.runner import evaluation_config, run_episodes
+from lorm.evaluation.runner import evaluation_config, every_start, run_episodes
 from lorm.evaluation.walk_conditions import PAPER_PUSHES
 from lorm.robot.constants import NUM_PHASES
 
@@ -68,8 +68,7 @@ def _config(policy, pushes, vx: float):
 
 
 def _every_start(policy, cfg, seeds: list[int], steps: int):
-    runs = [s for s in seeds for _ in range(NUM_PHASES)]
-    phases = [p for _ in seeds for p in range(NUM_PHASES)]
+    runs, phases = every_start(seeds)
     return run_episodes(policy, cfg, steps, runs, start_phases=phases)
 
 

@@ -473,6 +473,15 @@ def test_a_seed_picks_only_the_start_phase_and_start_phases_overrides_it():
         run_episodes(walk, cfg, steps=5, seeds=[0, 1], start_phases=[0])
 
 
+def test_every_start_runs_each_seed_from_each_phase():
+    from lorm.evaluation.runner import every_start
+
+    seeds, phases = every_start([7, 3])
+    assert seeds == (7,) * 18 + (3,) * 18
+    assert phases == tuple(range(18)) * 2
+    assert every_start([]) == ((), ())
+
+
 def test_body_velocities_of_a_circle():
     n, dt, v, w = 400, CONTROL_DT, 0.2, 0.5
     t = np.arange(n + 1) * dt

@@ -10,7 +10,7 @@ import numpy as np
 from lorm.envs.config import LormConfig
 from lorm.envs.core import ACT_DIM, LormBatch
 from lorm.evaluation.rollout import ARRAY_FIELDS, Rollout
-from lorm.robot.constants import CONTROL_DT
+from lorm.robot.constants import CONTROL_DT, NUM_PHASES
 from lorm.robot.state import quat_to_euler
 from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
 from lorm.termination import TERMINATION_CAUSES
@@ -81,6 +81,15 @@ def run_episode(
     Returns the rollout and a summary with the termination cause and the summed reward terms.
     """
     return run_episodes(policy, config, steps, [seed], label, progress, speed_loop=speed_loop)[0]
+
+
+def every_start(seeds) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Each seed from each of the NUM_PHASES start phases of the reference cycle: the ``seeds``
+    and ``start_phases`` of :func:`run_episodes`, seed by seed (phases 0, 1, ... within each)."""
+    return (
+        tuple(s for s in seeds for _ in range(NUM_PHASES)),
+        tuple(p for _ in seeds for p in range(NUM_PHASES)),
+    )
 
 
 def run_episodes(
