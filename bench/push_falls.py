@@ -30,6 +30,7 @@ import numpy as np
 from lorm.evaluation.runner import evaluation_config, every_start, run_episodes
 from lorm.evaluation.walk_conditions import PAPER_PUSHES
 from lorm.robot.constants import NUM_PHASES
+from lorm.viz.plots import push_windows
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_args import at_least, policy_option  # noqa: E402
@@ -54,10 +55,9 @@ def push_bin(force) -> str:
     return f"{direction} above {low:g} N"
 
 
-def push_starts(push_force: np.ndarray, end: int) -> np.ndarray:
-    """The steps at which a push began, up to step ``end`` included."""
-    on = np.flatnonzero(np.abs(push_force[: end + 1]).sum(axis=1) > 0)
-    return on[np.r_[True, np.diff(on) > 1]] if len(on) else on
+def push_starts(push_force: np.ndarray, end: int) -> list[int]:
+    """The steps at which a push began, up to step ``end`` included (lorm.viz.push_windows)."""
+    return [first for first, _ in push_windows(push_force[: end + 1])]
 
 
 def _config(policy, pushes, vx: float):
