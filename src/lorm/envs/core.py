@@ -28,6 +28,7 @@ from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_c
 from lorm.robot.state import STATE_DIM, STATE_LAYOUT, robot_state, wrap_angle
 from lorm.symmetry import COMMAND_MIRROR_SIGN, mirror_state
 from lorm.termination import termination_causes
+from lorm.terrain import Terrain
 
 OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
 COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
@@ -158,6 +159,8 @@ class LormBatch:
         ]
         self.curriculum_steps: int | None = None  # training samples so far, set by training
         self.terrain_id = np.zeros(n, dtype=np.int64)
+        self._rows_key: bytes | None = None  # terrain_id of the cached _terrain_rows
+        self._rows: list = []
         self.latency = np.zeros(n, dtype=np.int64)  # [substeps] of the previous targets
         self.prev_targets = np.zeros((n, self.model.nu))
         self.obs_noise = np.zeros(STATE_DIM)
@@ -410,20 +413,37 @@ class LormBatch:
 
     # --- observation ------------------------------------------------------------------------
     def ground_height(self, x: np.ndarray, y: np.ndarray, ids: np.ndarray | slice) -> np.ndarray:
-        """Height of each simulation's own terrain under (x, y) [m]."""
+        """Height of each simulation's own terrain under (x, y) [m]: (n, ...) points of simulations
+        ``ids`` (n of them), or of every simulation with ``ids=slice(None)``."""
         if len(self.terrains) == 1:
             return self.terrain.height(x, y)
-        which = self.terrain_id[ids]
-        out = np.empty(len(which))
-        for k, terrain in enumerate(self.terrains):
-            m = which == k
-            if np.any(m):
-                out[m] = terrain.height(x[m], y[m])
+        out = np.empty(np.shape(x))
+        for terrain, rows in self._terrain_rows(ids):
+            out[rows] = terrain.height(x[rows], y[rows])
         return out
 
-    def _robot_state(self, ids: np.ndarray | slice) -> np.ndarray:
+    def _terrain_rows(self, ids: np.ndarray | slice) -> list[tuple[Terrain, np.ndarray]]:
+        """Each terrain in use and the rows (of ``ids``) on it; for every simulation, kept until a
+        reset changes a terrain (the heights are elementwise, so grouping changes no value)."""
+        which = self.terrain_id[ids]
+        if isinstance(ids, slice) and ids == slice(None):
+            key = which.tobytes()
+            if self._rows_key != key:
+                self._rows_key = key
+                self._rows = self._group_terrains(which)
+            return self._rows
+        return self._group_terrains(which)
+
+    def _group_terrains(self, which: np.ndarray) -> list[tuple[Terrain, np.ndarray]]:
+        rows = [(t, np.flatnonzero(which == k)) for k, t in enumerate(self.terrains)]
+        return [(t, r) for t, r in rows if len(r)]
+
+    def _robot_state(self, ids: np.ndarray | slice, ground: np.ndarray | None = None) -> np.ndarray:
+        """The 35-D state of simulations ``ids``; ``ground``: the ground height under their torso,
+        if known."""
         qpos = self.qpos[ids]
-        ground = self.ground_height(qpos[:, 0], qpos[:, 1], ids)
+        if ground is None:
+            ground = self.ground_height(qpos[:, 0], qpos[:, 1], ids)
         state = robot_state(
             qpos, self.qvel[ids], self.index.joint_qpos, self.xpos[ids][:, self.index.feet],
             self.subtree_com[ids, self.index.torso], ground,
@@ -446,7 +466,9 @@ class LormBatch:
         phase = self.phase[ids]
         if self.config.randomization.obs_noise > 0:
             rows = np.arange(self.num_envs)[ids]
-            noise = np.stack([self.rngs[i].standard_normal(STATE_DIM) for i in rows])
+            noise = np.empty((len(rows), STATE_DIM))
+            for j, i in enumerate(rows):  # each simulation's own generator, in place
+                self.rngs[i].standard_normal(out=noise[j])
             env_state = env_state + noise * (self.obs_noise * self.strength)
         second = phase >= HALF_PHASES if self.symmetric_policy else None
         if self.symmetric_policy:
@@ -482,7 +504,10 @@ class LormBatch:
         delta = residual_delta(actions, self.phase, self.config.action_scale, self.symmetric_policy)
         if noise and self.config.action_noise_std > 0:
             std = self.config.action_noise_std
-            delta = delta + np.stack([rng.normal(0.0, std, ACT_DIM) for rng in self.rngs])
+            noise = np.empty((self.num_envs, ACT_DIM))
+            for j, rng in enumerate(self.rngs):  # in place; normal(0, std) is 0 + std * N(0, 1)
+                rng.standard_normal(out=noise[j])
+            delta = delta + (0.0 + std * noise)
         if self.commanded:
             reference = self.ref_actions[np.arange(self.num_envs), self.phase]
         else:
@@ -551,9 +576,13 @@ class LormBatch:
         # MuJoCo resets a simulation whose accelerations blow up (time goes back to 0). The reset also
         # zeroes ctrl, which catches a blow-up in an episode's first step, where time starts at 0.
         diverged |= self.time < start_time + 0.5 * self.config.substeps * self.model.opt.timestep
-        diverged |= np.any(self.ctrl != applied, axis=1)
-        diverged |= ~np.all(np.isfinite(self.qpos), axis=1)
-        diverged |= np.any(np.abs(self.qvel) > MAX_JOINT_SPEED, axis=1)
+        # Per simulation only when some simulation fails a check (the usual step passes them all).
+        if not np.array_equal(self.ctrl, applied):
+            diverged |= np.any(self.ctrl != applied, axis=1)
+        if not np.isfinite(self.qpos).all():
+            diverged |= ~np.all(np.isfinite(self.qpos), axis=1)
+        if not np.abs(self.qvel).max() <= MAX_JOINT_SPEED:  # also true for a NaN
+            diverged |= np.any(np.abs(self.qvel) > MAX_JOINT_SPEED, axis=1)
         self.prev_targets = targets
 
         self.steps += 1
@@ -561,11 +590,17 @@ class LormBatch:
         ok = ~diverged
         if self.commanded:  # the commanded heading turns during the step
             self.heading_cmd = wrap_angle(self.heading_cmd + self.command[:, 2] * CONTROL_DT)
+        com = self.subtree_com[:, self.index.torso]
+        com_ground = None
         if np.any(diverged):
             self.qpos[diverged] = np.nan_to_num(self.qpos[diverged])
             self.state[ok] = self._robot_state(np.flatnonzero(ok))
-        else:
-            self.state[:] = self._robot_state(slice(None))
+        else:  # the ground under the torso and under the centre of mass in one lookup
+            xy = self.qpos[:, None, 0:2], com[:, None, 0:2]
+            both = np.concatenate(xy, axis=1)  # (N, 2 points, x y)
+            ground = self.ground_height(both[..., 0], both[..., 1], slice(None))
+            com_ground = ground[:, 1]
+            self.state[:] = self._robot_state(slice(None), ground[:, 0])
         x = self.qpos[:, 0]
         extra = {}
         if self.commanded:
@@ -593,8 +628,9 @@ class LormBatch:
         reward = np.where(ok, terms.total, 0.0)
 
         cfg = self.config
-        com = self.subtree_com[:, self.index.torso]
-        com_height = com[:, 2] - self.ground_height(com[:, 0], com[:, 1], slice(None))
+        if com_ground is None:
+            com_ground = self.ground_height(com[:, 0], com[:, 1], slice(None))
+        com_height = com[:, 2] - com_ground
         euler = self.state[:, 3:6]
         cause = termination_causes(
             com_height, euler, diverged, cfg.com_height_limit, cfg.tilt_limit_deg,

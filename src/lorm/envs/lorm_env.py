@@ -204,10 +204,7 @@ def split_info(info: dict[str, np.ndarray]) -> list[dict[str, Any]]:
     """
     keys = list(info)
     columns = [info[k].tolist() for k in keys]
-    causes = TERMINATION_CAUSES
-    out = []
-    for values in zip(*columns, strict=True):
-        d = dict(zip(keys, values, strict=True))
-        d["termination"] = causes[d["termination"]]
-        out.append(d)
-    return out
+    if "termination" in info:  # index -> name
+        t = keys.index("termination")
+        columns[t] = [TERMINATION_CAUSES[c] for c in columns[t]]
+    return [dict(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]

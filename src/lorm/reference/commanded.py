@@ -30,6 +30,7 @@ commanded form of the paper's "Symmetrization of reference".
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -95,8 +96,23 @@ class CommandedReference:
     axes: tuple[np.ndarray, np.ndarray, np.ndarray]
     metadata: dict
 
-    def _interp(self, arr: np.ndarray, engine: np.ndarray) -> np.ndarray:
-        """Trilinear interpolation of ``arr`` (nx, ny, na, ...) at (N, 3) engine commands."""
+    @functools.cached_property
+    def _packed(self) -> tuple[np.ndarray, dict[str, slice]]:
+        """``states``, ``actions``, ``qpos`` and ``qvel`` side by side along their last axis, so
+        that one interpolation serves all four (each column is interpolated on its own, so the
+        values are those of four separate interpolations), and each one's columns."""
+        arrays = {k: getattr(self, k) for k in ("states", "actions", "qpos", "qvel")}
+        columns, start = {}, 0
+        for k, a in arrays.items():
+            columns[k] = slice(start, start + a.shape[-1])
+            start += a.shape[-1]
+        return np.concatenate(list(arrays.values()), axis=-1), columns
+
+    def _interp(
+        self, arr: np.ndarray, engine: np.ndarray, phases: slice = slice(None)
+    ) -> np.ndarray:
+        """Trilinear interpolation of ``arr`` (nx, ny, na, 18, ...) at (N, 3) engine commands, at
+        the given phases."""
         idx, wts = zip(*(_weights(a, engine[:, k]) for k, a in enumerate(self.axes)), strict=True)
         out = 0.0
         for dx in (0, 1):
@@ -107,7 +123,7 @@ class CommandedReference:
                         * (wts[1] if dy else 1 - wts[1])
                         * (wts[2] if da else 1 - wts[2])
                     )
-                    sel = arr[idx[0] + dx, idx[1] + dy, idx[2] + da]
+                    sel = arr[idx[0] + dx, idx[1] + dy, idx[2] + da, phases]
                     out = out + w.reshape((-1,) + (1,) * (sel.ndim - 1)) * sel
         return out
 
@@ -116,13 +132,17 @@ class CommandedReference:
         (N, 18, 20), ``qpos`` (N, 18, nq), ``qvel`` (N, 18, nv). The reference yaw is 0 at every
         phase: the commanded task measures yaw from the commanded heading, whose ideal is 0."""
         engine = engine_command(np.atleast_2d(command))
-        out = {
-            k: self._interp(getattr(self, k), engine) for k in ("states", "actions", "qpos", "qvel")
-        }
+        packed, columns = self._packed
+        h = HALF_PHASES
+        # Symmetrized, phases 9-17 come from the mirrored command: only 0-8 are interpolated twice.
+        direct = self._interp(packed, engine, slice(None, h) if symmetrized else slice(None))
+        out = {}
+        for k, cols in columns.items():
+            out[k] = np.empty((len(engine), NUM_PHASES) + getattr(self, k).shape[4:])
+            out[k][:, : direct.shape[1]] = direct[..., cols]
         if symmetrized:
-            h = HALF_PHASES
-            mirrored = mirror_command(engine)  # x, y, a mirror like v_x, v_y, ω_z
-            m = {k: self._interp(getattr(self, k), mirrored)[:, :h] for k in out}
+            mirrored = self._interp(packed, mirror_command(engine), slice(None, h))  # x, y, a
+            m = {k: mirrored[..., cols] for k, cols in columns.items()}  # mirror like v_x, v_y, ω_z
             jq = np.array(self.metadata["joint_qpos"])
             jv = np.array(self.metadata["joint_qvel"])
             out["states"][:, h:] = mirror_state(m["states"], "exact")

@@ -416,9 +416,13 @@ class ProgressCallback(BaseCallback):
     def _on_step(self) -> bool:
         infos = self.locals["infos"]
         dones = self.locals["dones"]
-        for key in infos[0]:
+        # The batch's own (N,) arrays where the env keeps them (LormVecEnv.last_info): their
+        # floats summed in the same order as the infos' values, without reading 32 dicts.
+        batch = getattr(self.venv.unwrapped, "last_info", None)
+        for key in batch or infos[0]:
             if key.startswith("reward_"):
-                self.term_sums[key] = self.term_sums.get(key, 0.0) + sum(i[key] for i in infos)
+                values = batch[key].tolist() if batch else [i[key] for i in infos]
+                self.term_sums[key] = self.term_sums.get(key, 0.0) + sum(values)
         self.term_count += len(infos)
         for done, info in zip(dones, infos, strict=True):
             if done and "episode" in info:  # every episode starts at x = 0

@@ -48,6 +48,7 @@ class LormVecEnv(VecEnv):
         self.step_seconds = 0.0  # wall-clock spent in step_wait (simulation + env logic)
         self._actions = np.zeros((num_envs, ACT_DIM))
         self._seeds: list[int | None] = [None] * num_envs
+        self.last_info: dict[str, np.ndarray] = {}
 
     def reset(self) -> np.ndarray:
         ids = np.arange(self.num_envs)
@@ -75,6 +76,7 @@ class LormVecEnv(VecEnv):
         start = time.perf_counter()
         obs, reward, terminated, truncated, info = self.sim.step(self._actions)
         done = terminated | truncated
+        self.last_info = info  # the step's (N,) arrays, which infos splits per simulation
         infos = split_info(info)
         ids = np.flatnonzero(done)
         if len(ids):
