@@ -96,23 +96,33 @@ def test_rebuild_script_selects_each_policy_by_its_recorded_rule():
 
 
 def test_every_example_config_reads():
-    """Each training config under examples/ (the shipped recipes, the push probe) reads into valid
-    env and training settings, as `lorm train --config` reads it; the probe's steps hold the
-    command at 0.3 m/s and chain each from the one before (examples/push-probe/run.sh)."""
+    """Each training config under examples/ (the shipped recipes, the push experiments) reads into
+    valid env and training settings, as `lorm train --config` reads it. The push probe's steps hold
+    the command at 0.3 m/s, run v50's (examples/push-walk/) draw the walk's commands, and both
+    chain each step from the one before (their run.sh) with the same pushes step for step."""
     from pathlib import Path
 
     from lorm.cli import build_parser, train_configs
 
     examples = Path(__file__).resolve().parents[1] / "examples"
     configs = sorted(examples.rglob("*.toml"))
-    probe = sorted((examples / "push-probe").glob("*.toml"))
-    assert len(probe) == 7 and set(probe) < set(configs)
-    before = "walk"
+    read = {}
     for config in configs:
         args = build_parser().parse_args(["train", "--config", str(config), "--out", "runs/x"])
-        env_cfg, train_cfg = train_configs(args)
-        if config in probe:
-            assert env_cfg.command.fixed == (0.3, 0.0, 0.0), config
+        read[config] = train_configs(args)
+    walk_commands = read[examples / "walk.toml"][0].command
+    pushes = {}
+    for folder, fixed in (("push-probe", (0.3, 0.0, 0.0)), ("push-walk", None)):
+        steps = sorted((examples / folder).glob("*.toml"))
+        assert len(steps) == 7
+        before = "walk"
+        for config in steps:
+            env_cfg, train_cfg = read[config]
+            assert env_cfg.command.fixed == fixed, config
+            if fixed is None:
+                assert env_cfg.command == walk_commands, config
             assert env_cfg.pushes.recovery == "all" and env_cfg.pushes.recovery_steps == 40
             assert train_cfg.init_from == before, config
-            before = f"runs/push-probe/{config.stem}/policy.zip"
+            before = f"runs/{folder}/{config.stem}/policy.zip"
+            pushes.setdefault(config.name, []).append((env_cfg.pushes, train_cfg.total_steps))
+    assert all(a == b for a, b in pushes.values())
