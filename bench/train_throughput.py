@@ -57,17 +57,23 @@ print(json.dumps(stats))
 """
 
 
-def extract(rev: str, into: Path) -> Path:
-    """The revision's files (git archive) under ``into``; exits with one line if git fails."""
+def revision(parser: argparse.ArgumentParser, rev: str) -> str:
+    """The commit that ``rev`` names in this checkout, or one line saying it names none."""
+    out = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    if out.returncode != 0:
+        parser.error(f"--against {rev!r}: not a commit of this checkout ({ROOT})")
+    return out.stdout.strip()
+
+
+def extract(commit: str, into: Path) -> Path:
+    """The commit's files (git archive) under ``into``."""
+    into.mkdir(parents=True)
     archive = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", "--format=tar", rev], capture_output=True
+        ["git", "-C", str(ROOT), "archive", "--format=tar", commit], capture_output=True, check=True
     )
-    if archive.returncode != 0:
-        msg = archive.stderr.decode(errors="replace").strip().splitlines()
-        sys.exit(
-            f"train_throughput.py: --against {rev!r}: git archive failed: {msg[-1] if msg else ''}"
-        )
-    into.mkdir(parents=True, exist_ok=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
     return into
 
@@ -98,10 +104,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--rounds", type=int, default=3, help="rounds (default 3)")
     args = parser.parse_args(argv)
     at_least(parser, args, samples=4096, rounds=1)  # one update of the fast preset at least
+    commit = revision(parser, args.against)
 
     with tempfile.TemporaryDirectory(prefix="lorm-throughput-") as tmp:
         tmp = Path(tmp)
-        trees = {"this tree": ROOT, args.against: extract(args.against, tmp / "rev")}
+        trees = {"this tree": ROOT, args.against: extract(commit, tmp / "rev")}
         results: dict[str, list[dict]] = {name: [] for name in trees}
         print(machine_line(), flush=True)
         for r in range(args.rounds):
@@ -122,6 +129,7 @@ def main(argv: list[str] | None = None) -> None:
         "ratio": round(float(np.median(this / rev)), 3),
         "same_networks": len(hashes) == 1,
         "against": args.against,
+        "commit": commit,
         "samples": args.samples,
         "rounds": args.rounds,
     }

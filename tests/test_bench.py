@@ -61,6 +61,20 @@ def test_last_line_is_the_json_summary(capsys):
     assert any("bit-identical: True" in line for line in lines)
 
 
+def test_train_throughput_trains_both_trees_and_compares_them(capsys):
+    """Each round trains the working tree's code and the revision's, one process each; the JSON
+    says how fast each was and whether they trained the same networks."""
+    import train_throughput
+
+    train_throughput.main(["--samples", "4096", "--rounds", "1", "--against", "HEAD"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    summary = json.loads(lines[-1])
+    assert set(summary["samples_per_s"]) == {"this tree", "HEAD"}
+    assert all(v > 0 for v in summary["samples_per_s"].values()) and summary["ratio"] > 0
+    assert isinstance(summary["same_networks"], bool) and len(summary["commit"]) == 40
+    assert sum(line.startswith("round 1:") for line in lines) == 2
+
+
 def test_push_resistance_runs_pushed_episodes(tiny_policy):
     import push_resistance
 
@@ -293,6 +307,8 @@ def test_time_to_speed_parses_each_field_as_its_type():
         ("push_falls", ["--vx", "2"], "--vx must be in [0, 1] m/s; got 2.0"),
         ("push_falls", ["--policy", "nope"], "--policy: policy 'nope' is neither a file nor"),
         ("kill_resume", ["--runs", "0"], "--runs must be >= 1; got 0"),
+        ("train_throughput", ["--samples", "100"], "--samples must be >= 4096; got 100"),
+        ("train_throughput", ["--against", "no-such-rev"], "--against 'no-such-rev': not a commit"),
         ("precision_divergence", ["--policy", "nope"], "--policy: policy 'nope' is neither"),
         ("servo_step_response", ["--steps", "0"], "--steps must be >= 1; got 0"),
         ("controller_step", ["--warmup", "-1"], "--warmup must be >= 0; got -1"),
