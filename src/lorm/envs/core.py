@@ -159,8 +159,6 @@ class LormBatch:
         ]
         self.curriculum_steps: int | None = None  # training samples so far, set by training
         self.terrain_id = np.zeros(n, dtype=np.int64)
-        self._rows_key: bytes | None = None  # terrain_id of the cached _terrain_rows
-        self._rows: list = []
         self.latency = np.zeros(n, dtype=np.int64)  # [substeps] of the previous targets
         self.prev_targets = np.zeros((n, self.model.nu))
         self.obs_noise = np.zeros(STATE_DIM)
@@ -423,18 +421,9 @@ class LormBatch:
         return out
 
     def _terrain_rows(self, ids: np.ndarray | slice) -> list[tuple[Terrain, np.ndarray]]:
-        """Each terrain in use and the rows (of ``ids``) on it; for every simulation, kept until a
-        reset changes a terrain (the heights are elementwise, so grouping changes no value)."""
+        """Each terrain in use and the rows (of ``ids``) on it (the heights are elementwise, so
+        grouping changes no value)."""
         which = self.terrain_id[ids]
-        if isinstance(ids, slice) and ids == slice(None):
-            key = which.tobytes()
-            if self._rows_key != key:
-                self._rows_key = key
-                self._rows = self._group_terrains(which)
-            return self._rows
-        return self._group_terrains(which)
-
-    def _group_terrains(self, which: np.ndarray) -> list[tuple[Terrain, np.ndarray]]:
         rows = [(t, np.flatnonzero(which == k)) for k, t in enumerate(self.terrains)]
         return [(t, r) for t, r in rows if len(r)]
 
