@@ -8,6 +8,7 @@ bit-identical; the tolerance allows other BLAS builds and CPUs, not a changed en
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -59,7 +60,6 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
     """examples/NAME.toml, read as `lorm train --config examples/NAME.toml` reads it, gives exactly
     the env and training settings recorded in the policy's metadata (so the documented command
     trains it again; training is deterministic per seed)."""
-    import dataclasses
     from pathlib import Path
 
     from lorm.cli import build_parser, train_configs
@@ -98,8 +98,9 @@ def test_rebuild_script_selects_each_policy_by_its_recorded_rule():
 def test_every_example_config_reads():
     """Each training config under examples/ (the shipped recipes, the push experiments) reads into
     valid env and training settings, as `lorm train --config` reads it. The push probe's steps hold
-    the command at 0.3 m/s, run v50's (examples/push-walk/) draw the walk's commands, and both
-    chain each step from the one before (their run.sh) with the same pushes step for step."""
+    the command at 0.3 m/s, run v50's (examples/push-walk/) draw the walk's commands, run v53's
+    (examples/push-walk-earned/) are v50's with recovery windows that pay only imitation, and all
+    three chain each step from the one before (their run.sh) with the same pushes step for step."""
     from pathlib import Path
 
     from lorm.cli import build_parser, train_configs
@@ -112,7 +113,9 @@ def test_every_example_config_reads():
         read[config] = train_configs(args)
     walk_commands = read[examples / "walk.toml"][0].command
     pushes = {}
-    for folder, fixed in (("push-probe", (0.3, 0.0, 0.0)), ("push-walk", None)):
+    folders = (("push-probe", (0.3, 0.0, 0.0), "all"), ("push-walk", None, "all"))
+    folders += (("push-walk-earned", None, "imitation"),)
+    for folder, fixed, recovery in folders:
         steps = sorted((examples / folder).glob("*.toml"))
         assert len(steps) == 7
         before = "walk"
@@ -121,8 +124,9 @@ def test_every_example_config_reads():
             assert env_cfg.command.fixed == fixed, config
             if fixed is None:
                 assert env_cfg.command == walk_commands, config
-            assert env_cfg.pushes.recovery == "all" and env_cfg.pushes.recovery_steps == 40
+            assert env_cfg.pushes.recovery == recovery and env_cfg.pushes.recovery_steps == 40
             assert train_cfg.init_from == before, config
             before = f"runs/{folder}/{config.stem}/policy.zip"
-            pushes.setdefault(config.name, []).append((env_cfg.pushes, train_cfg.total_steps))
-    assert all(a == b for a, b in pushes.values())
+            same = dataclasses.replace(env_cfg.pushes, recovery="all")
+            pushes.setdefault(config.name, []).append((same, train_cfg.total_steps))
+    assert all(len(set(map(repr, same))) == 1 for same in pushes.values())

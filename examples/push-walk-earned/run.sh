@@ -1,0 +1,1 @@
+../push-probe/run.sh
