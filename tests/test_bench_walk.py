@@ -44,7 +44,8 @@ def test_evaluate_walk_bench_runs_the_speed_loop():
     args = ("--seeds", "0", "--steps", "60")
     alone, loop = _run("evaluate_walk.py", *args), _run("evaluate_walk.py", *args, "--speed-loop")
     assert loop["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18, "kp": 0.0,
-                                  "deadband": 0.15, "kp_window": 4}  # fmt: skip
+                                  "deadband": 0.15, "kp_window": 4, "ki_y": 0.0,
+                                  "limit_y": 0.05}  # fmt: skip
     assert alone["speed_loop"] is None  # walk's file names no loop
     assert loop["conditions"][0]["condition"] == "plain vx=0.1"
     assert loop["conditions"][0]["value"] != alone["conditions"][0]["value"]

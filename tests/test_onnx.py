@@ -259,15 +259,15 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path, obser
 
 
 def test_controller_runs_the_speed_loop_of_the_simulation(tmp_path, exported):
-    """With a speed loop (a 3-step window, so it acts within the episode) the controller's joint
-    targets are the env's for the network fed the loop's shaped command, with the reference of
-    the command as given; a policy of another task has no speed loop."""
+    """With a speed loop (a 3-step window, so it acts within the episode; both integrals) the
+    controller's joint targets are the env's for the network fed the loop's shaped command, with
+    the reference of the command as given; a policy of another task has no speed loop."""
     from lorm.envs.config import CommandConfig, LormConfig
     from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
 
     cfg = LormConfig(task="command", command=CommandConfig(fixed=(0.3, 0.05, 0.2)), seed=0)
     policy, onnx, _ = _untrained_command_export(tmp_path, cfg)
-    loop_cfg = SpeedLoopConfig(ki=5.0, limit=0.2, window=3)
+    loop_cfg = SpeedLoopConfig(ki=5.0, limit=0.2, window=3, ki_y=5.0, limit_y=0.1)
     ctrl = Controller(onnx, backend="numpy", speed_loop=loop_cfg)
     plain = Controller(onnx, backend="numpy")
     sim = LormBatch(dataclasses.replace(cfg, init="fsi", action_noise_std=0.0))
@@ -275,7 +275,7 @@ def test_controller_runs_the_speed_loop_of_the_simulation(tmp_path, exported):
     obs, shaped_differs, steps = sim.reset(), 0, 0
     while steps < 25:
         steps += 1
-        seen = loop(obs)
+        seen = loop(obs, sim.mirrored())
         action = policy(seen)
         expected = sim.joint_targets(action, noise=False)[0]
         np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)

@@ -19,6 +19,7 @@ from lorm.evaluation.runner import run_episode
 from lorm.robot.constants import CONTROL_DT
 from lorm.speed_loop import (
     FORWARD_VELOCITY_INDEX,
+    SIDEWAYS_VELOCITY_INDEX,
     SpeedLoop,
     SpeedLoopConfig,
     chosen_loop,
@@ -78,6 +79,51 @@ def test_episodes_are_independent_and_only_the_forward_command_changes():
         loop(obs[:1])
 
 
+def test_the_sideways_integral_shapes_v_y_within_its_limit_and_range():
+    """Off by default; with k_i,y it integrates the sideways error over the same window, bounded by
+    limit_y and the trained v_y range, only while the user's v_x > 0; v_x's own loop unchanged."""
+    obs = _obs(0.1, 0.1)
+    obs[:, CMD + 1] = 0.05
+    obs[:, SIDEWAYS_VELOCITY_INDEX] = 0.09  # overshooting to the left
+    off = SpeedLoop(SpeedLoopConfig(window=2), 1, CMD, (0.0, 0.65), (-0.1, 0.1))
+    assert [float(off(obs)[0, CMD + 1]) for _ in range(5)] == pytest.approx([0.05] * 5)
+    on = SpeedLoop(SpeedLoopConfig(ki=0.0, window=2, ki_y=2.0, limit_y=0.03), 1, CMD, (0.0, 0.65),
+                   (-0.1, 0.1))  # fmt: skip
+    seen = [float(on(obs)[0, CMD + 1]) for _ in range(4)]
+    step = 2.0 * (0.05 - 0.09) * CONTROL_DT
+    assert seen == pytest.approx([0.05, 0.05 + step, 0.05 + 2 * step, 0.05 + 3 * step], abs=1e-6)
+    assert float(on(obs)[0, CMD]) == pytest.approx(0.1)  # k_i 0: v_x passes
+    for _ in range(200):
+        last = float(on(obs)[0, CMD + 1])
+    assert last == pytest.approx(0.02)  # the limit
+    obs[:, CMD + 1], obs[:, SIDEWAYS_VELOCITY_INDEX] = 0.09, -0.5
+    wide = SpeedLoop(SpeedLoopConfig(window=1, ki_y=50.0, limit_y=0.5), 1, CMD, (0.0, 0.65),
+                     (-0.1, 0.1))  # fmt: skip
+    for _ in range(50):
+        last = float(wide(obs)[0, CMD + 1])
+    assert last == pytest.approx(0.1)  # the trained range
+    obs[:, CMD] = 0.0
+    assert float(wide(obs)[0, CMD + 1]) == pytest.approx(0.09) and wide.integral_y[0] == 0.0
+
+
+def test_the_sideways_integral_reads_and_writes_mirrored_rows_unmirrored():
+    """At phases 9-17 under state-action symmetry the observation holds v_y and the command's v_y
+    with their signs flipped: the loop measures the true sideways speed (the gait's sway, mirrored
+    every half cycle, is no steady speed) and writes the shaped v_y back mirrored."""
+    cfg = SpeedLoopConfig(ki=0.0, window=2, ki_y=2.0)
+    plain = SpeedLoop(cfg, 1, CMD, (0.0, 0.65), (-0.1, 0.1))
+    flipping = SpeedLoop(cfg, 1, CMD, (0.0, 0.65), (-0.1, 0.1))
+    for k in range(6):
+        obs = _obs(0.1, 0.1)
+        obs[:, CMD + 1], obs[:, SIDEWAYS_VELOCITY_INDEX] = 0.05, 0.08
+        true = float(plain(obs)[0, CMD + 1])
+        mirrored = np.array([k % 2 == 1])
+        obs[:, [CMD + 1, SIDEWAYS_VELOCITY_INDEX]] *= np.where(mirrored, -1.0, 1.0)
+        seen = float(flipping(obs, mirrored)[0, CMD + 1])
+        assert seen == pytest.approx(-true if mirrored[0] else true, abs=1e-9)
+    assert true < 0.05 and flipping.integral_y[0] == pytest.approx(plain.integral_y[0])
+
+
 def test_the_proportional_term_passes_on_a_speed_change_beyond_the_deadband():
     cfg = SpeedLoopConfig(ki=0.0, kp=2.0, deadband=0.1, kp_window=2)
     loop = SpeedLoop(cfg, 1, CMD, (0.0, 0.65))
@@ -135,6 +181,8 @@ def test_the_shaped_command_stays_within_its_limit_and_range(command, measured, 
             "speed_loop.deadband must be a finite number in [0, inf] m/s; got -0.1",
         ),
         ({"kp_window": 0}, "speed_loop.kp_window must be an integer >= 1; got 0"),
+        ({"ki_y": -1.0}, "speed_loop.ki_y must be a finite number in [0, inf] 1/s; got -1.0"),
+        ({"limit_y": -0.1}, "speed_loop.limit_y must be a finite number in [0, inf] m/s; got -0.1"),
     ],
 )
 def test_bad_settings_are_refused(changes, message):
@@ -219,7 +267,7 @@ def test_export_writes_a_policy_again_with_its_loop_and_eval_runs_it(tmp_path, c
 
 def test_settings_name_a_field_and_change_the_loop_in_use():
     assert parse_setting("kp=1") == ("kp", 1.0) and parse_setting("kp_window=6") == ("kp_window", 6)
-    for item, message in (("kpp=1", "NAME one of ki, limit, window, kp, deadband, kp_window"),
+    for item, message in (("kpp=1", "NAME one of ki, limit, window, kp, deadband, kp_window, ki_y"),
                           ("kp", "give NAME=VALUE"), ("kp=x", "kp must be a number"),
                           ("window=2.5", "window must be an integer"),
                           ("kp=-1", "speed_loop.kp must be")):  # fmt: skip

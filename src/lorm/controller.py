@@ -182,8 +182,8 @@ class Controller:
             if m["task"] != "command":
                 raise ValueError(f"the speed loop needs a commanded policy (task command); "
                                  f"{self.path.name} is task {m['task']!r}")  # fmt: skip
-            vx_range = m["env_config"]["command"]["vx_range"]
-            self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, vx_range)
+            ranges = (m["env_config"]["command"][k] for k in ("vx_range", "vy_range"))
+            self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, *ranges)
         self.reset(phase)
 
     def reset(self, phase: int = 0) -> None:
@@ -203,11 +203,15 @@ class Controller:
             )
         return self.network(obs)
 
+    def mirrored(self) -> bool:
+        """Whether the observation at the current phase holds the mirrored state and command
+        (phases 9-17 under state-action symmetry, Fig. 6)."""
+        return bool(self.symmetric and self.phase >= HALF_PHASES)
+
     def phase_entry(self) -> int:
         """The phase entry of the observation at the current phase (phase - 9 at 9-17 under
         state-action symmetry)."""
-        second = self.symmetric and self.phase >= HALF_PHASES
-        return self.phase - HALF_PHASES if second else self.phase
+        return self.phase - HALF_PHASES if self.mirrored() else self.phase
 
     def reference_actions(self, obs: np.ndarray) -> np.ndarray:
         """(18, 20) reference actions [rad]: the recorded cycle, or for task "command" with the
@@ -215,7 +219,7 @@ class Controller:
         if self._cycle is not None:
             return self._cycle
         command = np.asarray(obs, dtype=np.float64)[self.command_slice]
-        if self.symmetric and self.phase >= HALF_PHASES:
+        if self.mirrored():
             command = mirror_command(command)  # the observation holds the mirrored command
         key = command.tobytes()
         if key != self._command_key:
@@ -271,7 +275,7 @@ class Controller:
         action = None
         if self.speed_loop is not None:  # checked before the loop takes the observation in
             obs = self._checked(obs)
-            action = self.actions(self.speed_loop(obs[None]))[0]
+            action = self.actions(self.speed_loop(obs[None], np.array([self.mirrored()])))[0]
         targets = self.targets(obs, action)
         self.phase = (self.phase + 1) % NUM_PHASES
         return targets

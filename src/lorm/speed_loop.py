@@ -1,4 +1,5 @@
-"""A forward-speed loop around a commanded policy: integral and proportional action on v_x.
+"""A speed loop around a commanded policy: integral and proportional action on v_x, and an
+integral on v_y (off by default).
 
 A trained ``walk`` follows its command with a steady offset that depends on the condition (the
 shipped one walks 0.108 m/s at a 0.1 m/s command on plain ground, 0.28 at 0.3 uphill;
@@ -18,9 +19,17 @@ react       (off by default, k_p = 0) once ``kp_window`` observations are in and
             (4 steps = 0.128 s): P = k_p · dz(v̂ − v_x), dz(e) = sign(e) · max(|e| − deadband,
             0): nothing while the robot walks near its command, a push's speed change passed on
             beyond it
-shape       the network sees v_x' = clip(v_x + I + P, vx_range) (the trained range); v_y, ω_z
-            and the reference stay the user's
-stop        while the user's v_x is 0 (or below), I = 0 and v_x' = v_x: standing stays standing
+sideways    (off by default, k_i,y = 0) the same integral on the torso's sideways velocity
+            (``lin_vel`` y, heading frame), over the same window, while the user's v_x > 0:
+            I_y ← clip(I_y + k_i,y · (v_y − v̄_y) · Δt, −limit_y, limit_y). Under state-action
+            symmetry the observation at phases 9-17 holds v_y and the command's v_y mirrored
+            (sign flipped, Fig. 6), so the caller says which rows are (``mirrored``) and the
+            loop measures and shapes v_y unmirrored: averaged as observed, the gait's sway
+            would read as a steady sideways speed
+shape       the network sees v_x' = clip(v_x + I + P, vx_range) and v_y' = clip(v_y + I_y,
+            vy_range) (the trained ranges); ω_z and the reference stay the user's
+stop        while the user's v_x is 0 (or below), I = I_y = 0 and the command passes unchanged:
+            standing stays standing
 ==========  =================================================================================
 
 It reads nothing but the observation, so the robot controller (:class:`lorm.controller.Controller`)
@@ -49,6 +58,7 @@ from lorm.robot.state import STATE_LAYOUT
 from lorm.validate import integer, number
 
 FORWARD_VELOCITY_INDEX = STATE_LAYOUT["lin_vel"].start  # torso v_x, heading frame, in the state
+SIDEWAYS_VELOCITY_INDEX = FORWARD_VELOCITY_INDEX + 1  # torso v_y (left), heading frame
 
 
 @dataclass(frozen=True)
@@ -61,6 +71,8 @@ class SpeedLoopConfig:
     kp: float = 0.0  # [1] proportional gain on the short-window speed beyond the deadband (off)
     deadband: float = 0.15  # [m/s] speed errors within it leave the proportional term at 0
     kp_window: int = 4  # [control steps] the proportional term's speed is the mean over this many
+    ki_y: float = 0.0  # [1/s] integral gain on the sideways speed (off)
+    limit_y: float = 0.05  # [m/s] the most the sideways integral adds to or takes from v_y
 
     def __post_init__(self):
         number("speed_loop.ki", self.ki, 0.0, unit="1/s")
@@ -69,6 +81,8 @@ class SpeedLoopConfig:
         number("speed_loop.kp", self.kp, 0.0)
         number("speed_loop.deadband", self.deadband, 0.0, unit="m/s")
         integer("speed_loop.kp_window", self.kp_window, 1)
+        number("speed_loop.ki_y", self.ki_y, 0.0, unit="1/s")
+        number("speed_loop.limit_y", self.limit_y, 0.0, unit="m/s")
 
 
 SETTING_NAMES = tuple(f.name for f in dataclasses.fields(SpeedLoopConfig))
@@ -145,10 +159,11 @@ def add_arguments(parser, what: str = "") -> None:
     d = SpeedLoopConfig()
     parser.add_argument(
         "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
-        help=f"commanded policies: {what or 'run the network'} in the forward-speed loop "
+        help=f"commanded policies: {what or 'run the network'} in the speed loop "
         f"(lorm.speed_loop: integral k_i {d.ki:g}/s up to ±{d.limit:g} m/s, proportional k_p "
-        f"{d.kp:g} beyond ±{d.deadband:g} m/s), or not (--no-speed-loop) (default: as the "
-        "policy file says; none from a run)",
+        f"{d.kp:g} beyond ±{d.deadband:g} m/s, sideways integral k_i,y {d.ki_y:g}/s up to "
+        f"±{d.limit_y:g} m/s), or not (--no-speed-loop) (default: as the policy file says; "
+        "none from a run)",
     )  # fmt: skip
 
     def setting(item):
@@ -173,9 +188,12 @@ def loop_from_args(args, own: SpeedLoopConfig | None) -> SpeedLoopConfig | None:
 class SpeedLoop:
     """The loop's state for ``num_episodes`` episodes at once (one row each).
 
-    ``loop(obs)`` takes the (N, obs_dim) observations of one control step, rows in episode order,
-    updates each episode's measured speed and integral, and returns a copy with the shaped v_x in
-    the command's first entry (``command_index``); call it exactly once per control step.
+    ``loop(obs, mirrored)`` takes the (N, obs_dim) observations of one control step, rows in
+    episode order, and which of them hold the mirrored state and command (phases 9-17 under
+    state-action symmetry; None: none), updates each episode's measured speed and integrals, and
+    returns a copy with the shaped v_x and v_y in the command's first two entries
+    (``command_index``, v_y mirrored back where the row is); call it exactly once per control
+    step.
     ``reset(rows)`` starts those episodes again."""
 
     def __init__(
@@ -184,32 +202,39 @@ class SpeedLoop:
         num_episodes: int,
         command_index: int,
         vx_range: tuple[float, float],
+        vy_range: tuple[float, float] = (-np.inf, np.inf),
     ):
         self.config = config
         self.command_index = int(command_index)
         self.vx_low, self.vx_high = (float(v) for v in vx_range)
+        self.vy_low, self.vy_high = (float(v) for v in vy_range)
         self.history = np.zeros((num_episodes, config.window))
+        self.history_y = np.zeros((num_episodes, config.window))
         self.recent = np.zeros((num_episodes, config.kp_window))
         self.count = np.zeros(num_episodes, dtype=int)
         self.integral = np.zeros(num_episodes)
+        self.integral_y = np.zeros(num_episodes)
 
     @classmethod
     def for_config(cls, config: SpeedLoopConfig, env_config, num_episodes: int) -> SpeedLoop:
-        """The loop for a commanded env config (its command entry and trained v_x range)."""
+        """The loop for a commanded env config (its command entry, trained v_x and v_y ranges)."""
         from lorm.envs.core import observation_structure
 
         require_command(env_config.task)
         index = observation_structure(env_config)["command"].start
-        return cls(config, num_episodes, index, env_config.command.vx_range)
+        command = env_config.command
+        return cls(config, num_episodes, index, command.vx_range, command.vy_range)
 
     def reset(self, rows=None) -> None:
         rows = slice(None) if rows is None else rows
         self.history[rows] = 0.0
+        self.history_y[rows] = 0.0
         self.recent[rows] = 0.0
         self.count[rows] = 0
         self.integral[rows] = 0.0
+        self.integral_y[rows] = 0.0
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def __call__(self, obs: np.ndarray, mirrored: np.ndarray | None = None) -> np.ndarray:
         obs = np.asarray(obs)
         if obs.ndim != 2 or obs.shape[0] != len(self.count):
             raise ValueError(f"the speed loop holds {len(self.count)} episodes; got observations "
@@ -217,6 +242,8 @@ class SpeedLoop:
         c = self.config
         rows = np.arange(len(self.count))
         self.history[rows, self.count % c.window] = obs[:, FORWARD_VELOCITY_INDEX]
+        sign = np.where(mirrored, -1.0, 1.0) if mirrored is not None else np.ones(len(rows))
+        self.history_y[rows, self.count % c.window] = sign * obs[:, SIDEWAYS_VELOCITY_INDEX]
         self.recent[rows, self.count % c.kp_window] = obs[:, FORWARD_VELOCITY_INDEX]
         self.count += 1
         command = obs[:, self.command_index].astype(np.float64)
@@ -232,4 +259,11 @@ class SpeedLoop:
                                           self.vx_high), command)  # fmt: skip
         out = obs.copy()
         out[:, self.command_index] = shaped
+        if c.ki_y > 0:
+            vy = sign * obs[:, self.command_index + 1].astype(np.float64)  # the user's v_y
+            step_y = np.where(ready, c.ki_y * (vy - self.history_y.mean(axis=1)) * CONTROL_DT, 0.0)
+            self.integral_y = np.where(moving, np.clip(self.integral_y + step_y, -c.limit_y,
+                                                       c.limit_y), 0.0)  # fmt: skip
+            shaped_y = np.where(moving, np.clip(vy + self.integral_y, self.vy_low, self.vy_high), vy)
+            out[:, self.command_index + 1] = sign * shaped_y
         return out

@@ -447,6 +447,11 @@ class LormBatch:
             self.reference.states, self.symmetric_policy, self.config.mirror
         )
 
+    def mirrored(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """Which of these simulations observe the mirrored state and command now (phases 9-17
+        under state-action symmetry, Fig. 6): a boolean array, all False without symmetry."""
+        return (self.phase[ids] >= HALF_PHASES) & self.symmetric_policy
+
     def observe(self, ids: np.ndarray | slice) -> np.ndarray:
         """71-D observations (74-D with the command of task "command", 77-D with its cycle-mean
         velocity too); with state-action symmetry, phases 9-17 are mirrored (Fig. 6), the command
@@ -459,7 +464,7 @@ class LormBatch:
             for j, i in enumerate(rows):  # each simulation's own generator, in place
                 self.rngs[i].standard_normal(out=noise[j])
             env_state = env_state + noise * (self.obs_noise * self.strength)
-        second = phase >= HALF_PHASES if self.symmetric_policy else None
+        second = self.mirrored(ids)
         if self.symmetric_policy:
             if np.any(second):
                 env_state = env_state.copy()

@@ -143,7 +143,7 @@ def run_episodes(
                 for i in np.flatnonzero(live):
                     commands[i].append(sim.command[i].copy())  # the command of this step
             action = np.zeros((n, ACT_DIM))  # fallen episodes idle until the others end
-            seen = obs if loop is None else loop(obs)
+            seen = obs if loop is None else loop(obs, sim.mirrored())
             for i in np.flatnonzero(live):  # one row per call: see the docstring
                 row = np.asarray(policy(seen[i : i + 1]), dtype=np.float64).reshape(-1)
                 if row.shape != (ACT_DIM,):
