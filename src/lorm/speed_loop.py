@@ -264,6 +264,8 @@ class SpeedLoop:
             step_y = np.where(ready, c.ki_y * (vy - self.history_y.mean(axis=1)) * CONTROL_DT, 0.0)
             self.integral_y = np.where(moving, np.clip(self.integral_y + step_y, -c.limit_y,
                                                        c.limit_y), 0.0)  # fmt: skip
-            shaped_y = np.where(moving, np.clip(vy + self.integral_y, self.vy_low, self.vy_high), vy)
+            shaped_y = np.where(
+                moving, np.clip(vy + self.integral_y, self.vy_low, self.vy_high), vy
+            )
             out[:, self.command_index + 1] = sign * shaped_y
         return out
