@@ -70,6 +70,34 @@ def test_export_best_scores_the_candidates(command_run, tmp_path, monkeypatch):
     assert sel["chosen_steps"] == int(best)
 
 
+def test_export_best_walk_conditions_scores_in_the_files_loop(command_run, tmp_path, monkeypatch):
+    """A file written with a speed loop has its checkpoint picked by walk-conditions in that loop
+    (the selection records it); without one, alone."""
+    import lorm.export as ex
+    from lorm.speed_loop import SpeedLoopConfig
+
+    seen = []
+
+    def score(policy, rule, seeds, speed_loop=None):
+        seen.append(speed_loop)
+        return len(seen)
+
+    monkeypatch.setattr(ex, "score_policy", score)
+    loop = SpeedLoopConfig(ki_y=0.3)
+    out = export_run(command_run, tmp_path / "l.zip", best="walk-conditions", seeds=(100,),
+                     candidates=2, speed_loop=loop)  # fmt: skip
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert seen == [loop, loop] and meta["selection"]["in_speed_loop"] is True
+    assert meta["speed_loop"]["ki_y"] == 0.3 and meta["selection"]["chosen_steps"] == 2048
+    out = export_run(command_run, tmp_path / "a.zip", best="walk-conditions", seeds=(100,),
+                     candidates=2)  # fmt: skip
+    assert seen[2:] == [None, None]
+    assert json.loads(out.with_suffix(".json").read_text())["selection"]["in_speed_loop"] is False
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="only walk-conditions scores it in a speed loop"):
+        ex.score_policy(load_policy(out), "command-tracking", (100,), speed_loop=loop)
+
+
 def _short_score(score):
     return lambda policy, rule, seeds: score(policy, rule, seeds, steps=60)
 

@@ -186,8 +186,11 @@ def describe(cfg: LormConfig, steps: int, init_from: dict | None = None) -> str:
     return f"{what}, " + ", ".join(extras) + f", {samples}"
 
 
-def score_policy(policy: Policy, rule: str, seeds: tuple[int, ...], steps: int = 1440) -> float:
-    """The selection score of ``rule`` (see the module doc) on ``seeds``."""
+def score_policy(
+    policy: Policy, rule: str, seeds: tuple[int, ...], steps: int = 1440, speed_loop=None
+) -> float:
+    """The selection score of ``rule`` (see the module doc) on ``seeds``; ``speed_loop`` (a
+    :class:`lorm.speed_loop.SpeedLoopConfig`, rule walk-conditions) scores the network in it."""
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import evaluation_config, run_episode
 
@@ -198,8 +201,12 @@ def score_policy(policy: Policy, rule: str, seeds: tuple[int, ...], steps: int =
             walk_score,
         )
 
-        schedule, _ = evaluate_schedule(policy, seeds, steps)
-        return walk_score(evaluate_conditions(policy, seeds, steps), schedule)
+        schedule, _ = evaluate_schedule(policy, seeds, steps, speed_loop=speed_loop)
+        rows = evaluate_conditions(policy, seeds, steps, speed_loop=speed_loop)
+        return walk_score(rows, schedule)
+    if speed_loop is not None:
+        raise ValueError(f"rule {rule!r} scores the network alone; only walk-conditions "
+                         "scores it in a speed loop")  # fmt: skip
     cfg = evaluation_config(policy.env_config)
     if rule == "command-tracking":
         configs = [
@@ -249,8 +256,8 @@ def export_run(
     """Write ``out`` (.zip) and its .json from a checkpoint of ``run_dir``: the one at ``steps``,
     the best of the last ``candidates`` by rule ``best``, or the latest. With ``speed_loop`` (task
     "command" only; True: :mod:`lorm.speed_loop`'s default loop, or a ``SpeedLoopConfig``) the
-    file runs its network in that loop wherever it is evaluated (the selection scores the network
-    alone). Returns ``out``."""
+    file runs its network in that loop wherever it is evaluated, and rule walk-conditions picks its
+    checkpoint in that loop (the others score the network alone). Returns ``out``."""
     run_dir, out = Path(run_dir), _policy_out(out)
     run_config = read_run_config(run_dir)
     env_cfg = config_from_dict(run_config["env"])
@@ -263,6 +270,11 @@ def export_run(
     if steps is not None and best is not None:
         raise ValueError("give --steps or --best, not both")
     scores: dict[int, float] = {}
+    in_loop = {}  # walk-conditions scores the network the way the file will run it
+    if loop is not None and rule == "walk-conditions":
+        from lorm.speed_loop import SpeedLoopConfig
+
+        in_loop = {"speed_loop": SpeedLoopConfig(**loop)}
     if steps is not None:
         if steps not in ckpts:
             raise ValueError(
@@ -274,9 +286,11 @@ def export_run(
     else:
         pool = sorted(ckpts)[-candidates:]
         for s in pool:
-            scores[s] = score_policy(load_checkpoint_policy(ckpts[s]), rule, tuple(seeds))
+            scores[s] = score_policy(load_checkpoint_policy(ckpts[s]), rule, tuple(seeds),
+                                     **in_loop)  # fmt: skip
             if log is not None:
-                log(f"checkpoint {s}: {rule} score {scores[s]:.4f} on seeds {list(seeds)}")
+                log(f"checkpoint {s}: {rule} score {scores[s]:.4f} on seeds {list(seeds)}"
+                    + (" in the speed loop" if in_loop else ""))  # fmt: skip
         chosen = max(pool, key=lambda s: (scores[s], s))
     meta = checkpoint_metadata(ckpts[chosen], run_config, chosen)
     meta["provenance"] = {
@@ -298,6 +312,7 @@ def export_run(
         "candidates": sorted(scores) if scores else [chosen],
         "scores": {str(k): v for k, v in scores.items()},
         "chosen_steps": chosen,
+        "in_speed_loop": bool(in_loop),
     }
     meta["description"] = describe(env_cfg, chosen, run_config.get("init_from"))
     meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]))
