@@ -88,11 +88,14 @@ def test_export_best_walk_conditions_scores_in_the_files_loop(command_run, tmp_p
                      candidates=2, speed_loop=loop)  # fmt: skip
     meta = json.loads(out.with_suffix(".json").read_text())
     assert seen == [loop, loop] and meta["selection"]["in_speed_loop"] is True
+    assert meta["regression"]["in_speed_loop"] is True  # the episode runs as the file will
     assert meta["speed_loop"]["ki_y"] == 0.3 and meta["selection"]["chosen_steps"] == 2048
     out = export_run(command_run, tmp_path / "a.zip", best="walk-conditions", seeds=(100,),
                      candidates=2)  # fmt: skip
     assert seen[2:] == [None, None]
-    assert json.loads(out.with_suffix(".json").read_text())["selection"]["in_speed_loop"] is False
+    alone = json.loads(out.with_suffix(".json").read_text())
+    assert alone["selection"]["in_speed_loop"] is False
+    assert alone["regression"]["in_speed_loop"] is False
     monkeypatch.undo()
     with pytest.raises(ValueError, match="only walk-conditions scores it in a speed loop"):
         ex.score_policy(load_policy(out), "command-tracking", (100,), speed_loop=loop)

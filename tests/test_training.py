@@ -514,6 +514,21 @@ def test_a_fine_tuning_run_starts_near_its_policy_records_it_and_resumes_bit_ide
     assert meta["provenance"]["init_from"] == record["init_from"]
     # a file by its path (a shipped policy by its name: tests/test_export.py)
     assert meta["description"].endswith(f"fine-tuned 0.00M steps from {source_path} (0.06M steps)")
+    (link,) = meta["provenance"]["lineage"]  # a run's own policy.zip, read from its run folder
+    assert link["policy"] == str(source_path) and link["found"] and link["train_samples"] == 61440
+    assert link["run_command"].startswith("lorm ") and link["train_wall_s"] > 0
+    second = dataclasses.replace(tuned, total_steps=512, init_from=str(tmp_path / "p.zip"))
+    train(ENV, second, tmp_path / "second", quiet=True)  # a fine-tuning of the exported file
+    chain = export_run(tmp_path / "second", tmp_path / "s.zip").with_suffix(".json").read_text()
+    chain = json.loads(chain)["provenance"]["lineage"]
+    assert [link["policy"] for link in chain] == [str(tmp_path / "p.zip"), str(source_path)]
+    assert (
+        chain[0]["train_samples"] == 1024
+        and chain[0]["run_command"] == meta["provenance"]["run_command"]
+    )
+    (tmp_path / "p.zip").write_bytes(b"replaced")  # the file since replaced: the chain stops
+    chain = export_run(tmp_path / "second", tmp_path / "s.zip").with_suffix(".json").read_text()
+    assert [link["found"] for link in json.loads(chain)["provenance"]["lineage"]] == [False]
 
     train(ENV, dataclasses.replace(tuned, total_steps=512), tmp_path / "parts", quiet=True)
     train(ENV, tuned, tmp_path / "parts", resume=True, quiet=True)  # from its own checkpoint

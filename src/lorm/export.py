@@ -17,7 +17,9 @@ provenance         ``train_command`` (as run), ``export_command`` (this export, 
                    ``run_command`` (a command line that regenerates the run), ``train_git``
                    (commit and dirty flag at training), git ``commit`` and ``dirty`` at export, ``robot_checksum``, ``reference_sha256`` (the reference files the
                    env reads), ``train_wall_s`` and ``train_samples`` at the checkpoint, the
-                   versions of the training environment
+                   versions of the training environment; for a fine-tuning ``init_from``, the
+                   policy it started from, and ``lineage`` (:func:`lineage`), the chain of
+                   policies before it with how each was trained
 selection          ``rule``, ``seeds``, ``candidates`` (steps) and each candidate's ``score``
 description        one generated line: task, ground, randomization, steps
 regression         one held-out episode (seed 7, 480 steps, own terrain) and its metrics, which
@@ -57,6 +59,7 @@ from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.policies import FORMAT_VERSION, Policy, write_policy_files
 from lorm.run_folder import (
     MODEL,
+    is_run,
     list_checkpoints,
     read_obs_norm,
     read_progress,
@@ -146,6 +149,43 @@ def regenerate_command(run_config: dict) -> str:
     if argv:
         argv[0] = "lorm"
     return shlex.join(argv)
+
+
+def lineage(init_from: dict | None, limit: int = 32) -> list[dict]:
+    """The chain of policies a fine-tuning run started from, nearest first: each link is the run
+    config's ``init_from`` record (``policy``, ``name``, ``steps``, ``sha256``) with ``found``
+    (the file is there with that sha256) and, for a found file, how it was trained: from its own
+    metadata's provenance (an exported file) or its run folder (a run's ``policy.zip``):
+    ``run_command``, ``train_wall_s``, ``train_samples`` and the ``cpu``; then the link it started
+    from. The chain stops at a policy trained from scratch, or at one not found (a shipped file
+    since replaced, a run on another machine)."""
+    chain: list[dict] = []
+    entry = init_from
+    while entry is not None and len(chain) < limit:
+        path = Path(entry["policy"])
+        link = {key: entry.get(key) for key in ("policy", "name", "steps", "sha256")}
+        link["found"] = path.is_file() and file_sha256(path) == entry.get("sha256")
+        chain.append(link)
+        entry = None
+        if not link["found"]:
+            break
+        meta_path, run_dir = path.with_suffix(".json"), path.parent
+        prov = {}
+        if meta_path.is_file():
+            prov = json.loads(meta_path.read_text()).get("provenance") or {}
+        if prov:
+            link.update(run_command=prov.get("run_command"), train_wall_s=prov.get("train_wall_s"),
+                        train_samples=prov.get("train_samples"),
+                        cpu=(prov.get("versions") or {}).get("cpu"))  # fmt: skip
+            entry = prov.get("init_from")
+        elif is_run(run_dir):
+            run_config = read_run_config(run_dir)
+            link.update(run_command=regenerate_command(run_config),
+                        train_wall_s=_wall_at(run_dir, int(link["steps"] or 0)),
+                        train_samples=link["steps"],
+                        cpu=(run_config.get("versions") or {}).get("cpu"))  # fmt: skip
+            entry = run_config.get("init_from")
+    return chain
 
 
 def describe(cfg: LormConfig, steps: int, init_from: dict | None = None) -> str:
@@ -270,11 +310,12 @@ def export_run(
     if steps is not None and best is not None:
         raise ValueError("give --steps or --best, not both")
     scores: dict[int, float] = {}
-    in_loop = {}  # walk-conditions scores the network the way the file will run it
-    if loop is not None and rule == "walk-conditions":
+    in_loop = {}  # the file's loop, in which walk-conditions scores it and the regression runs
+    if loop is not None:
         from lorm.speed_loop import SpeedLoopConfig
 
         in_loop = {"speed_loop": SpeedLoopConfig(**loop)}
+    scored_in = in_loop if rule == "walk-conditions" else {}  # the other rules: the network alone
     if steps is not None:
         if steps not in ckpts:
             raise ValueError(
@@ -287,10 +328,10 @@ def export_run(
         pool = sorted(ckpts)[-candidates:]
         for s in pool:
             scores[s] = score_policy(load_checkpoint_policy(ckpts[s]), rule, tuple(seeds),
-                                     **in_loop)  # fmt: skip
+                                     **scored_in)  # fmt: skip
             if log is not None:
                 log(f"checkpoint {s}: {rule} score {scores[s]:.4f} on seeds {list(seeds)}"
-                    + (" in the speed loop" if in_loop else ""))  # fmt: skip
+                    + (" in the speed loop" if scored_in else ""))  # fmt: skip
         chosen = max(pool, key=lambda s: (scores[s], s))
     meta = checkpoint_metadata(ckpts[chosen], run_config, chosen)
     meta["provenance"] = {
@@ -304,6 +345,7 @@ def export_run(
         "train_wall_s": _wall_at(run_dir, chosen),
         "train_samples": chosen,
         "init_from": run_config.get("init_from"),  # a fine-tuning run: the policy it started from
+        "lineage": lineage(run_config.get("init_from")),  # and the chain before it
         "versions": run_config.get("versions"),
     }
     meta["selection"] = {
@@ -312,10 +354,11 @@ def export_run(
         "candidates": sorted(scores) if scores else [chosen],
         "scores": {str(k): v for k, v in scores.items()},
         "chosen_steps": chosen,
-        "in_speed_loop": bool(in_loop),
+        "in_speed_loop": bool(scored_in) and bool(scores),
     }
     meta["description"] = describe(env_cfg, chosen, run_config.get("init_from"))
-    meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]))
+    meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]),
+                                           in_loop.get("speed_loop"))  # fmt: skip
     meta["speed_loop"] = loop
     return write_policy_files(ckpts[chosen] / MODEL, out, meta)
 
@@ -373,6 +416,10 @@ def rewrite_policy(
     elif speed_loop is not None:
         meta["speed_loop"] = _loop_entry(speed_loop, policy.env_config)
     meta["provenance"] = dict(meta.get("provenance") or {}, rewrite_command=_lorm_command())
+    if meta.get("speed_loop") != policy.meta.get("speed_loop"):  # the episode runs in the new loop
+        from lorm.speed_loop import loop_from_metadata
+
+        meta["regression"] = regression_record(policy, loop_from_metadata(meta))
     return write_policy_files(path, out, meta)
 
 
@@ -390,14 +437,23 @@ def regression_config(trained: LormConfig) -> LormConfig:
     return evaluation_config(trained)
 
 
-def regression_record(policy: Policy) -> dict:
-    """Run the regression episode and return what the policy's metadata records of it."""
+OWN_LOOP = "own"  # regression_record(speed_loop=...): the loop the policy's own file names
+
+
+def regression_record(policy: Policy, speed_loop=OWN_LOOP) -> dict:
+    """Run the regression episode and return what the policy's metadata records of it: in the
+    policy's own speed loop (``speed_loop``: or this :class:`lorm.speed_loop.SpeedLoopConfig`, or
+    None for the network alone), as the file runs wherever it is evaluated."""
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import run_episode
     from lorm.utils import cpu_model
 
     cfg = regression_config(policy.env_config)
-    rollout, _ = run_episode(policy, cfg, REGRESSION_STEPS, REGRESSION_SEED, policy.name)
+    loop = (
+        policy.speed_loop if isinstance(speed_loop, str) and speed_loop == OWN_LOOP else speed_loop
+    )
+    rollout, _ = run_episode(policy, cfg, REGRESSION_STEPS, REGRESSION_SEED, policy.name,
+                             speed_loop=loop)  # fmt: skip
     m = compute_metrics(rollout)
     return {
         "seed": REGRESSION_SEED,
@@ -405,6 +461,7 @@ def regression_record(policy: Policy) -> dict:
         "terrain": cfg.terrain.name,
         "command": list(cfg.command.fixed) if cfg.task == "command" else None,
         "metrics": {k: m[k] for k in REGRESSION_KEYS},
+        "in_speed_loop": loop is not None,
         # the episode is bit-reproducible on this kind of processor only (lorm.utils.cpu_model)
         "cpu": cpu_model(),
     }
