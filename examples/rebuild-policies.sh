@@ -1,15 +1,24 @@
 #!/usr/bin/env bash
 # Rebuild every shipped policy from its config: train, then export the checkpoint that the policy's
 # selection rule picks on the selection seeds 100-102 (lorm.export); report them on other seeds.
-#   examples/rebuild-policies.sh [NAME ...]      (default: all six; about 2 h on 2 cores)
-# walk has two stages: examples/walk-base.toml, exported to runs/walk-base/selected-wc.zip, then
-# examples/walk.toml, which starts from that file.
+#   examples/rebuild-policies.sh [NAME ...]      (default: all six; about 2 h 45 min on 2 cores)
+# walk is a chain of fine-tunings (docs/RESULTS.md "Run v54"), each from the export before it:
+#   examples/walk-base.toml   stage 1, from scratch             -> runs/walk-base/selected-wc.zip
+#   examples/walk.toml        stage 2 (run v19)                 -> runs/walk/selected-wc.zip
+#   examples/push-walk/       seven steps of growing pushes (v50) -> runs/push-walk/selected-wc.zip
+#   examples/push-walk-side-steps.toml  the side steps (v52), exported with its speed loop
 # Runs go to runs/NAME (an existing run is continued with --resume, never overwritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 declare -A RULE=(
   [fast-plain]=speed [track-0.156]=tracking [track-0.313]=tracking
   [track-push]=tracking [track-slopes]=tracking [walk]=walk-conditions
+)
+declare -A CONFIG=(  # the config that trains the shipped file (default: examples/NAME.toml)
+  [walk]=examples/push-walk-side-steps.toml
+)
+declare -A LOOP=(  # the speed loop the shipped file runs its network in (lorm.speed_loop)
+  [walk]="ki_y=0.3"
 )
 names=("$@")
 [ ${#names[@]} -eq 0 ] && names=(fast-plain track-0.156 track-0.313 track-push track-slopes walk)
@@ -28,10 +37,18 @@ train() {  # train() CONFIG RUN: start the run, or continue it
   fi
 }
 for name in "${names[@]}"; do
-  if [ "$name" = walk ]; then  # stage 1, whose export examples/walk.toml fine-tunes (init_from)
+  config=${CONFIG[$name]:-examples/$name.toml}
+  run="runs/$(basename "$config" .toml)"
+  if [ "$name" = walk ]; then  # the chain before the last fine-tuning (each step's init_from)
     train examples/walk-base.toml runs/walk-base
     lorm export runs/walk-base --out runs/walk-base/selected-wc.zip  # its last: v12's pick
+    train examples/walk.toml runs/walk
+    lorm export runs/walk --best walk-conditions --out runs/walk/selected-wc.zip  # v19
+    examples/push-walk/run.sh  # runs/push-walk/1-back6 ... 7-fore-aft
+    lorm export runs/push-walk/7-fore-aft --best walk-conditions --out runs/push-walk/selected-wc.zip
   fi
-  train "examples/$name.toml" "runs/$name"
-  lorm export "runs/$name" --best "${RULE[$name]}" --out "src/lorm/data/policies/$name.zip"
+  loop=()
+  [ -n "${LOOP[$name]:-}" ] && read -ra loop <<< "--speed-loop-set ${LOOP[$name]}"
+  train "$config" "$run"
+  lorm export "$run" --best "${RULE[$name]}" "${loop[@]}" --out "src/lorm/data/policies/$name.zip"
 done

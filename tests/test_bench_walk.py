@@ -9,6 +9,8 @@ import sys
 from pathlib import Path
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
+WALK = Path(__file__).resolve().parents[1] / "src" / "lorm" / "data" / "policies" / "walk.json"
+WALK_LOOP = json.loads(WALK.read_text())["speed_loop"]  # the loop the shipped walk runs in
 
 
 def _run(script: str, *args: str, cwd: Path | None = None, stderr: list | None = None) -> dict:
@@ -36,17 +38,19 @@ def test_evaluate_walk_bench(tmp_path):
     _run("evaluate_walk.py", "--seeds", "0", "--steps", "30", "--policy", "walk", cwd=plot.parent)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["schedule.png"]
     assert {"condition", "value", "passed", "falls"} <= set(out["conditions"][0])
-    assert out["speed_loop"] is None
+    assert out["speed_loop"] == WALK_LOOP  # the file's own loop, unless told otherwise
 
 
 def test_evaluate_walk_bench_runs_the_speed_loop():
-    """60 steps: the loop acts from step 18, so plain 0.1 m/s differs from the network alone."""
+    """60 steps: the loop acts from step 18, so plain 0.1 m/s differs from the network alone.
+    walk's file names its loop (with the sideways integral): the bench runs it by default."""
     args = ("--seeds", "0", "--steps", "60")
-    alone, loop = _run("evaluate_walk.py", *args), _run("evaluate_walk.py", *args, "--speed-loop")
-    assert loop["speed_loop"] == {"ki": 0.3, "limit": 0.1, "window": 18, "kp": 0.0,
-                                  "deadband": 0.15, "kp_window": 4, "ki_y": 0.0,
-                                  "limit_y": 0.05}  # fmt: skip
-    assert alone["speed_loop"] is None  # walk's file names no loop
+    alone = _run("evaluate_walk.py", *args, "--no-speed-loop")
+    loop = _run("evaluate_walk.py", *args, "--speed-loop")
+    assert loop["speed_loop"] == WALK_LOOP and WALK_LOOP["ki_y"] > 0
+    assert WALK_LOOP == {"ki": 0.3, "limit": 0.1, "window": 18, "kp": 0.0, "deadband": 0.15,
+                         "kp_window": 4, "ki_y": 0.3, "limit_y": 0.05}  # fmt: skip
+    assert alone["speed_loop"] is None
     assert loop["conditions"][0]["condition"] == "plain vx=0.1"
     assert loop["conditions"][0]["value"] != alone["conditions"][0]["value"]
     rows = ("--conditions", "pushes 10/6 N vx=0.3")

@@ -57,17 +57,19 @@ def test_shipped_policy_reproduces_its_recorded_episode(name):
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_policy_was_trained_with_its_example_config(name):
-    """examples/NAME.toml, read as `lorm train --config examples/NAME.toml` reads it, gives exactly
-    the env and training settings recorded in the policy's metadata (so the documented command
-    trains it again; training is deterministic per seed)."""
+    """examples/NAME.toml (or the config examples/rebuild-policies.sh names for it), read as
+    `lorm train --config FILE` reads it, gives exactly the env and training settings recorded in
+    the policy's metadata (so the documented command trains it again; training is deterministic
+    per seed)."""
     from pathlib import Path
 
     from lorm.cli import build_parser, train_configs
     from lorm.envs.config import config_from_dict, config_to_dict
     from lorm.training.presets import TrainConfig
 
-    config = Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml"
-    assert config.is_file(), f"{name} has no examples/{name}.toml to train it"
+    root = Path(__file__).resolve().parents[1]
+    config = root / _script_table("CONFIG").get(name, f"examples/{name}.toml")
+    assert config.is_file(), f"{name} has no {config.relative_to(root)} to train it"
     args = build_parser().parse_args(["train", "--config", str(config), "--out", "runs/unused"])
     env_cfg, train_cfg = train_configs(args)
     meta = json.loads(SHIPPED[name].with_suffix(".json").read_text())
@@ -82,17 +84,34 @@ def test_shipped_policy_was_trained_with_its_example_config(name):
 
 
 def test_rebuild_script_selects_each_policy_by_its_recorded_rule():
-    """examples/rebuild-policies.sh exports each policy with the selection rule its metadata
-    records (so the script rebuilds what was shipped)."""
+    """examples/rebuild-policies.sh exports each policy with the selection rule and the speed loop
+    its metadata records (so the script rebuilds what was shipped)."""
+    from lorm.speed_loop import SpeedLoopConfig, parse_setting
+
+    rules = _script_table("RULE")
+    assert set(rules) == set(SHIPPED)
+    loops = _script_table("LOOP")
+    for name, path in SHIPPED.items():
+        meta = json.loads(path.with_suffix(".json").read_text())
+        recorded = meta["selection"]["rule"]
+        assert rules[name] == recorded, f"{name}: script {rules[name]}, shipped {recorded}"
+        settings = dict(parse_setting(item) for item in loops.get(name, "").split())
+        loop = dataclasses.asdict(SpeedLoopConfig(**settings)) if name in loops else None
+        assert meta.get("speed_loop") == loop, f"{name}: script's loop {loop}"
+        if loop is not None:  # its checkpoint was chosen, and its regression runs, in that loop
+            assert meta["selection"]["in_speed_loop"] and meta["regression"]["in_speed_loop"]
+
+
+def _script_table(table: str) -> dict[str, str]:
+    """examples/rebuild-policies.sh's ``declare -A TABLE=(...)``: {policy name: value}."""
     import re
     from pathlib import Path
 
     script = (Path(__file__).resolve().parents[1] / "examples" / "rebuild-policies.sh").read_text()
-    rules = dict(re.findall(r"\[([\w.-]+)\]=([\w-]+)", script))
-    assert set(rules) == set(SHIPPED)
-    for name, path in SHIPPED.items():
-        recorded = json.loads(path.with_suffix(".json").read_text())["selection"]["rule"]
-        assert rules[name] == recorded, f"{name}: script {rules[name]}, shipped {recorded}"
+    body = re.search(rf"declare -A {table}=\((.*?)\n\)", script, re.S)
+    assert body, f"rebuild-policies.sh declares no {table}"
+    return {k: v.strip('"') for k, v in re.findall(r"\[([\w.-]+)\]=(\"[^\"]*\"|[\w./-]+)",
+                                                   body.group(1))}  # fmt: skip
 
 
 def test_every_example_config_reads():
@@ -118,7 +137,7 @@ def test_every_example_config_reads():
     for folder, fixed, recovery in folders:
         steps = sorted((examples / folder).glob("*.toml"))
         assert len(steps) == 7
-        before = "walk"
+        before = "runs/walk/selected-wc.zip"  # stage 2's export (examples/rebuild-policies.sh)
         for config in steps:
             env_cfg, train_cfg = read[config]
             assert env_cfg.command.fixed == fixed, config

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from lorm.cli import main
 from lorm.envs.config import CommandConfig, LormConfig
 from lorm.evaluation.runner import run_episode
+from lorm.policies import shipped_policies
 from lorm.robot.constants import CONTROL_DT
 from lorm.speed_loop import (
     FORWARD_VELOCITY_INDEX,
@@ -213,7 +214,7 @@ def test_eval_cli_runs_the_loop_and_refuses_it_without_a_command(capsys):
     assert main(["eval", "walk", "--command", "0.1", "0", "0", "--steps", "60", "--json",
                  "--speed-loop"]) == 0  # fmt: skip
     metrics = json.loads(capsys.readouterr().out)
-    assert metrics["speed_loop"] == dataclasses.asdict(SpeedLoopConfig())
+    assert metrics["speed_loop"] == _file_loop(shipped_policies()["walk"])  # walk's own loop
     assert metrics["command"] == [0.1, 0.0, 0.0]
     assert main(["eval", "fast-plain", "--steps", "5", "--speed-loop"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -234,19 +235,21 @@ def test_a_policy_files_loop_and_the_choice_of_loop():
 
 
 def test_export_writes_a_policy_again_with_its_loop_and_eval_runs_it(tmp_path, capsys):
-    """`lorm export POLICY --out NEW.zip --speed-loop` keeps the network and metadata and sets
-    the loop; eval and the bench then run it unless --no-speed-loop; refused without a command."""
-    from lorm.policies import shipped_policies
-
+    """`lorm export POLICY --out NEW.zip --speed-loop` keeps the network and metadata, sets the
+    loop and records the regression episode again in it; eval and the bench then run it unless
+    --no-speed-loop; refused without a command."""
+    source = tmp_path / "alone.zip"  # the shipped walk without its loop, then with the default
+    assert main(["export", "walk", "--no-speed-loop", "--out", str(source)]) == 0
     out = tmp_path / "w.zip"
-    assert main(["export", "walk", "--speed-loop", "--out", str(out)]) == 0
-    source = shipped_policies()["walk"]
+    assert main(["export", str(source), "--speed-loop", "--out", str(out)]) == 0
     assert out.read_bytes() == source.read_bytes()
     old, new = (json.loads(p.with_suffix(".json").read_text()) for p in (source, out))
     assert new["speed_loop"] == dataclasses.asdict(SpeedLoopConfig())
     assert new["provenance"]["rewrite_command"].split()[0] == "lorm"  # (pytest's argv here)
-    for meta in (old, new):
+    assert new["regression"]["in_speed_loop"] and not old["regression"]["in_speed_loop"]
+    for meta in (old, new):  # the episode recorded again, in the loop
         meta.pop("speed_loop", None), meta["provenance"].pop("rewrite_command", None)
+        meta.pop("regression")
     assert new == old
     capsys.readouterr()
     args = ["eval", str(out), "--command", "0.1", "0", "0", "--steps", "30", "--json"]
@@ -285,15 +288,16 @@ def test_settings_name_a_field_and_change_the_loop_in_use():
 def test_speed_loop_set_on_eval_and_export(tmp_path, capsys):
     """--speed-loop-set runs (eval) or writes (export) the loop with those settings changed: a
     file's own loop keeps its other settings; eval's JSON says which loop ran."""
+    own = SpeedLoopConfig(**_file_loop(shipped_policies()["walk"]))  # walk's file names its loop
     args = ["eval", "walk", "--command", "0.3", "0", "0", "--steps", "30", "--json"]
     assert main([*args, "--speed-loop-set", "kp=1", "deadband=0.2"]) == 0
     ran = json.loads(capsys.readouterr().out)["speed_loop"]
-    assert ran == dataclasses.asdict(SpeedLoopConfig(kp=1.0, deadband=0.2))
+    assert ran == dataclasses.asdict(dataclasses.replace(own, kp=1.0, deadband=0.2))
     first, second = tmp_path / "a.zip", tmp_path / "b.zip"
     assert main(["export", "walk", "--speed-loop-set", "kp=1", "--out", str(first)]) == 0
-    assert _file_loop(first) == dataclasses.asdict(SpeedLoopConfig(kp=1.0))
+    assert _file_loop(first) == dataclasses.asdict(dataclasses.replace(own, kp=1.0))
     assert main(["export", str(first), "--speed-loop-set", "ki=0.1", "--out", str(second)]) == 0
-    assert _file_loop(second) == dataclasses.asdict(SpeedLoopConfig(ki=0.1, kp=1.0))
+    assert _file_loop(second) == dataclasses.asdict(dataclasses.replace(own, ki=0.1, kp=1.0))
     capsys.readouterr()
     assert main(["export", str(first), "--no-speed-loop", "--speed-loop-set", "kp=2",
                  "--out", str(tmp_path / "c.zip")]) == 2  # fmt: skip

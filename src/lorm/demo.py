@@ -58,8 +58,9 @@ def run_demo(
         if pol is not None:
             bar.set_description(f"policy {pol.name}")
             rollout, _ = run_episode(
-                pol, env_cfg, steps=steps, seed=0, label=pol.name, progress=lambda k: bar.update(1)
-            )
+                pol, env_cfg, steps=steps, seed=0, label=pol.name,
+                progress=lambda k: bar.update(1), speed_loop=pol.speed_loop,
+            )  # fmt: skip
             rollouts[pol.name] = rollout
             results[pol.name] = compute_metrics(rollout)
     print()

@@ -32,16 +32,18 @@ stop        while the user's v_x is 0 (or below), I = I_y = 0 and the command pa
             standing stays standing
 ==========  =================================================================================
 
-It reads nothing but the observation, so the robot controller (:class:`lorm.controller.Controller`)
-runs the same loop as the simulation (:func:`lorm.evaluation.runner.run_episodes`). Not part of
-the paper: an extension of its commanded task (issue 10), off unless asked for (``--speed-loop``,
-or a policy file written with ``lorm export POLICY --speed-loop --out NEW.zip``, which evaluations
-and the robot controller then run in the loop by default; ``--speed-loop-set kp=1 ...`` changes
-its settings on the same commands). Measured on the shipped ``walk``
-(docs/RESULTS.md "Run v36", "Run v39", "Run v40"): the integral removes its speed offsets (21
-held-out rows of 21); neither term changes how often the paper's pushes topple it (k_p 1: 80 of
-180 episodes against the network's 82), and k_p 1 adds a fall in the schedule from one start of
-18, so k_p stays 0. With networks trained on backward commands too (runs v42-v44, v_x from -0.2
+It reads nothing but the observation (and which rows are mirrored), so the robot controller
+(:class:`lorm.controller.Controller`) runs the same loop as the simulation
+(:func:`lorm.evaluation.runner.run_episodes`). Not part of the paper: an extension of its
+commanded task (issue 10). A policy file names the loop it runs in (``speed_loop`` in its JSON,
+written by ``lorm export ... --speed-loop`` or ``--speed-loop-set NAME=VALUE``); evaluations and
+the robot controller run that loop unless told ``--no-speed-loop``. The shipped ``walk`` runs in
+k_i 0.3 with the sideways integral at k_i,y 0.3 (chosen on the selection seeds: its side steps'
+worst error 0.004 / 0.002 m/s against 0.025 / 0.026 without it; docs/RESULTS.md "Run v54").
+Measured on the walk shipped before (run v19; "Run v36", "Run v39", "Run v40"): the integral
+removed its speed offsets (21 held-out rows of 21); neither term changed how often the paper's
+pushes toppled it (k_p 1: 80 of 180 episodes against the network's 82), and k_p 1 added a fall
+in the schedule from one start of 18, so k_p stays 0. With networks trained on backward commands too (runs v42-v44, v_x from -0.2
 m/s, where the shaped command can go backward) k_p 1 takes 10-23 of 180 falls away at the
 selection seeds, about what it takes from the shipped ``walk`` there (13); none halves them.
 """
