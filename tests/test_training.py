@@ -516,7 +516,7 @@ def test_a_fine_tuning_run_starts_near_its_policy_records_it_and_resumes_bit_ide
     assert meta["description"].endswith(f"fine-tuned 0.00M steps from {source_path} (0.06M steps)")
     (link,) = meta["provenance"]["lineage"]  # a run's own policy.zip, read from its run folder
     assert link["policy"] == str(source_path) and link["found"] and link["train_samples"] == 61440
-    assert link["run_command"].startswith("lorm ") and link["train_wall_s"] > 0
+    assert link["run_command"].split()[0] == "lorm" and link["train_wall_s"] > 0  # (pytest argv)
     second = dataclasses.replace(tuned, total_steps=512, init_from=str(tmp_path / "p.zip"))
     train(ENV, second, tmp_path / "second", quiet=True)  # a fine-tuning of the exported file
     chain = export_run(tmp_path / "second", tmp_path / "s.zip").with_suffix(".json").read_text()
