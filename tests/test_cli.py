@@ -117,6 +117,15 @@ def test_demo_short_variant(tiny_policy, tmp_path, capsys):
 
 def test_policies_and_info(capsys):
     assert main(["policies"]) == 0
+    listing = capsys.readouterr().out
+    walk = next(line for line in listing.splitlines() if line.startswith("walk "))
+    assert "runs in its speed loop" in walk and '"ki_y": 0.3' in walk
+    assert "speed loop" not in next(
+        ln for ln in listing.splitlines() if ln.startswith("fast-plain")
+    )
+    assert main(["policies", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows["walk"]["speed_loop"]["ki_y"] == 0.3 and rows["fast-plain"]["speed_loop"] is None
     assert main(["info"]) == 0
     assert "total mass" in capsys.readouterr().out
 

@@ -862,6 +862,7 @@ def cmd_policies(args) -> None:
             "description": meta.get("description", ""),
             "provenance": meta.get("provenance"),
             "selection": meta.get("selection"),
+            "speed_loop": meta.get("speed_loop"),  # the loop its network runs in (lorm.speed_loop)
         }
     if args.json:
         _print_json(rows)
@@ -869,7 +870,11 @@ def cmd_policies(args) -> None:
     if not shipped:
         print("no policies are shipped with this installation")
     for name, row in rows.items():
-        print(f"{name:16s} task={row['task']:8s} steps={row['steps']}  {row['description']}")
+        loop = row["speed_loop"]
+        in_loop = f"; runs in its speed loop {json.dumps(loop)}" if loop else ""
+        print(
+            f"{name:16s} task={row['task']:8s} steps={row['steps']}  {row['description']}{in_loop}"
+        )
 
 
 def cmd_demo(args) -> None:
