@@ -107,22 +107,28 @@ def test_the_sideways_integral_shapes_v_y_within_its_limit_and_range():
     assert float(wide(obs)[0, CMD + 1]) == pytest.approx(0.09) and wide.integral_y[0] == 0.0
 
 
-def test_the_sideways_integral_reads_and_writes_mirrored_rows_unmirrored():
-    """At phases 9-17 under state-action symmetry the observation holds v_y and the command's v_y
-    with their signs flipped: the loop measures the true sideways speed (the gait's sway, mirrored
+@pytest.mark.parametrize(("mirror", "measured_flips"), [("exact", True), ("joints", False)])
+def test_the_sideways_integral_reads_and_writes_mirrored_rows_unmirrored(mirror, measured_flips):
+    """At phases 9-17 under state-action symmetry the observation holds the command's v_y with
+    its sign flipped, and with the exact mirror the measured v_y too (the paper's joint mirror
+    leaves the state's v_y): the loop measures the true sideways speed (the gait's sway, mirrored
     every half cycle, is no steady speed) and writes the shaped v_y back mirrored."""
     cfg = SpeedLoopConfig(ki=0.0, window=2, ki_y=2.0)
-    plain = SpeedLoop(cfg, 1, CMD, (0.0, 0.65), (-0.1, 0.1))
-    flipping = SpeedLoop(cfg, 1, CMD, (0.0, 0.65), (-0.1, 0.1))
+    plain = SpeedLoop(cfg, 1, CMD, (0.0, 0.65), (-0.1, 0.1), mirror)
+    flipping = SpeedLoop(cfg, 1, CMD, (0.0, 0.65), (-0.1, 0.1), mirror)
     for k in range(6):
         obs = _obs(0.1, 0.1)
         obs[:, CMD + 1], obs[:, SIDEWAYS_VELOCITY_INDEX] = 0.05, 0.08
         true = float(plain(obs)[0, CMD + 1])
         mirrored = np.array([k % 2 == 1])
-        obs[:, [CMD + 1, SIDEWAYS_VELOCITY_INDEX]] *= np.where(mirrored, -1.0, 1.0)
+        if mirrored[0]:
+            obs[:, CMD + 1] *= -1.0
+            obs[:, SIDEWAYS_VELOCITY_INDEX] *= -1.0 if measured_flips else 1.0
         seen = float(flipping(obs, mirrored)[0, CMD + 1])
         assert seen == pytest.approx(-true if mirrored[0] else true, abs=1e-9)
     assert true < 0.05 and flipping.integral_y[0] == pytest.approx(plain.integral_y[0])
+    with pytest.raises(ValueError, match="unknown mirror mode 'x'; valid choices: joints, exact"):
+        SpeedLoop(cfg, 1, CMD, (0.0, 0.65), mirror="x")
 
 
 def test_the_proportional_term_passes_on_a_speed_change_beyond_the_deadband():

@@ -182,8 +182,10 @@ class Controller:
             if m["task"] != "command":
                 raise ValueError(f"the speed loop needs a commanded policy (task command); "
                                  f"{self.path.name} is task {m['task']!r}")  # fmt: skip
-            ranges = (m["env_config"]["command"][k] for k in ("vx_range", "vy_range"))
-            self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, *ranges)
+            env = m["env_config"]
+            ranges = (env["command"][k] for k in ("vx_range", "vy_range"))
+            self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, *ranges,
+                                        mirror=env["mirror"])  # fmt: skip
         self.reset(phase)
 
     def reset(self, phase: int = 0) -> None:

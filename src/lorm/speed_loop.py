@@ -22,10 +22,11 @@ react       (off by default, k_p = 0) once ``kp_window`` observations are in and
 sideways    (off by default, k_i,y = 0) the same integral on the torso's sideways velocity
             (``lin_vel`` y, heading frame), over the same window, while the user's v_x > 0:
             I_y ← clip(I_y + k_i,y · (v_y − v̄_y) · Δt, −limit_y, limit_y). Under state-action
-            symmetry the observation at phases 9-17 holds v_y and the command's v_y mirrored
-            (sign flipped, Fig. 6), so the caller says which rows are (``mirrored``) and the
-            loop measures and shapes v_y unmirrored: averaged as observed, the gait's sway
-            would read as a steady sideways speed
+            symmetry the observation at phases 9-17 holds the command's v_y mirrored (sign
+            flipped, Fig. 6), and with the ``exact`` mirror the measured v_y too (lorm.symmetry's
+            tables), so the caller says which rows are mirrored (``mirrored``) and the loop
+            measures and shapes v_y unmirrored: averaged as observed, the gait's sway would read
+            as a steady sideways speed
 shape       the network sees v_x' = clip(v_x + I + P, vx_range) and v_y' = clip(v_y + I_y,
             vy_range) (the trained ranges); ω_z and the reference stay the user's
 stop        while the user's v_x is 0 (or below), I = I_y = 0 and the command passes unchanged:
@@ -57,6 +58,7 @@ import numpy as np
 
 from lorm.robot.constants import CONTROL_DT, NUM_PHASES
 from lorm.robot.state import STATE_LAYOUT
+from lorm.symmetry import COMMAND_MIRROR_SIGN, MIRROR_MODES, STATE_MIRRORS
 from lorm.validate import integer, number
 
 FORWARD_VELOCITY_INDEX = STATE_LAYOUT["lin_vel"].start  # torso v_x, heading frame, in the state
@@ -205,8 +207,15 @@ class SpeedLoop:
         command_index: int,
         vx_range: tuple[float, float],
         vy_range: tuple[float, float] = (-np.inf, np.inf),
+        mirror: str = "exact",
     ):
+        if mirror not in STATE_MIRRORS:
+            raise ValueError(f"unknown mirror mode {mirror!r}; valid choices: "
+                             f"{', '.join(MIRROR_MODES)}")  # fmt: skip
         self.config = config
+        # what a mirrored row multiplies the measured and the commanded v_y by (the env's mirror)
+        self.measured_vy_sign = float(STATE_MIRRORS[mirror][1][SIDEWAYS_VELOCITY_INDEX])
+        self.command_vy_sign = float(COMMAND_MIRROR_SIGN[1])
         self.command_index = int(command_index)
         self.vx_low, self.vx_high = (float(v) for v in vx_range)
         self.vy_low, self.vy_high = (float(v) for v in vy_range)
@@ -219,13 +228,15 @@ class SpeedLoop:
 
     @classmethod
     def for_config(cls, config: SpeedLoopConfig, env_config, num_episodes: int) -> SpeedLoop:
-        """The loop for a commanded env config (its command entry, trained v_x and v_y ranges)."""
+        """The loop for a commanded env config (its command entry, trained v_x and v_y ranges and
+        mirror mode)."""
         from lorm.envs.core import observation_structure
 
         require_command(env_config.task)
         index = observation_structure(env_config)["command"].start
         command = env_config.command
-        return cls(config, num_episodes, index, command.vx_range, command.vy_range)
+        return cls(config, num_episodes, index, command.vx_range, command.vy_range,
+                   env_config.mirror)  # fmt: skip
 
     def reset(self, rows=None) -> None:
         rows = slice(None) if rows is None else rows
@@ -244,8 +255,12 @@ class SpeedLoop:
         c = self.config
         rows = np.arange(len(self.count))
         self.history[rows, self.count % c.window] = obs[:, FORWARD_VELOCITY_INDEX]
-        sign = np.where(mirrored, -1.0, 1.0) if mirrored is not None else np.ones(len(rows))
-        self.history_y[rows, self.count % c.window] = sign * obs[:, SIDEWAYS_VELOCITY_INDEX]
+        flip = np.zeros(len(rows), dtype=bool) if mirrored is None else np.asarray(mirrored, bool)
+        measured_sign = np.where(flip, self.measured_vy_sign, 1.0)
+        command_sign = np.where(flip, self.command_vy_sign, 1.0)
+        self.history_y[rows, self.count % c.window] = (
+            measured_sign * obs[:, SIDEWAYS_VELOCITY_INDEX]
+        )
         self.recent[rows, self.count % c.kp_window] = obs[:, FORWARD_VELOCITY_INDEX]
         self.count += 1
         command = obs[:, self.command_index].astype(np.float64)
@@ -262,12 +277,12 @@ class SpeedLoop:
         out = obs.copy()
         out[:, self.command_index] = shaped
         if c.ki_y > 0:
-            vy = sign * obs[:, self.command_index + 1].astype(np.float64)  # the user's v_y
+            vy = command_sign * obs[:, self.command_index + 1].astype(np.float64)  # the user's
             step_y = np.where(ready, c.ki_y * (vy - self.history_y.mean(axis=1)) * CONTROL_DT, 0.0)
             self.integral_y = np.where(moving, np.clip(self.integral_y + step_y, -c.limit_y,
                                                        c.limit_y), 0.0)  # fmt: skip
             shaped_y = np.where(
                 moving, np.clip(vy + self.integral_y, self.vy_low, self.vy_high), vy
             )
-            out[:, self.command_index + 1] = sign * shaped_y
+            out[:, self.command_index + 1] = command_sign * shaped_y
         return out
