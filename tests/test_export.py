@@ -102,7 +102,9 @@ def test_export_best_walk_conditions_scores_in_the_files_loop(command_run, tmp_p
 
 
 def _short_score(score):
-    return lambda policy, rule, seeds: score(policy, rule, seeds, steps=60)
+    return lambda policy, rule, seeds, speed_loop=None: score(
+        policy, rule, seeds, steps=60, speed_loop=speed_loop
+    )
 
 
 def test_eval_of_a_checkpoint_folder_and_commands(command_run, tmp_path, capsys):

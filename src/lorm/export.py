@@ -310,12 +310,10 @@ def export_run(
     if steps is not None and best is not None:
         raise ValueError("give --steps or --best, not both")
     scores: dict[int, float] = {}
-    in_loop = {}  # the file's loop, in which walk-conditions scores it and the regression runs
-    if loop is not None:
-        from lorm.speed_loop import SpeedLoopConfig
+    from lorm.speed_loop import loop_from_metadata
 
-        in_loop = {"speed_loop": SpeedLoopConfig(**loop)}
-    scored_in = in_loop if rule == "walk-conditions" else {}  # the other rules: the network alone
+    file_loop = loop_from_metadata({"speed_loop": loop})  # its regression episode runs in it
+    scored_in = file_loop if rule == "walk-conditions" else None  # the others score it alone
     if steps is not None:
         if steps not in ckpts:
             raise ValueError(
@@ -328,10 +326,10 @@ def export_run(
         pool = sorted(ckpts)[-candidates:]
         for s in pool:
             scores[s] = score_policy(load_checkpoint_policy(ckpts[s]), rule, tuple(seeds),
-                                     **scored_in)  # fmt: skip
+                                     speed_loop=scored_in)  # fmt: skip
             if log is not None:
                 log(f"checkpoint {s}: {rule} score {scores[s]:.4f} on seeds {list(seeds)}"
-                    + (" in the speed loop" if scored_in else ""))  # fmt: skip
+                    + (" in the speed loop" if scored_in is not None else ""))  # fmt: skip
         chosen = max(pool, key=lambda s: (scores[s], s))
     meta = checkpoint_metadata(ckpts[chosen], run_config, chosen)
     meta["provenance"] = {
@@ -354,11 +352,10 @@ def export_run(
         "candidates": sorted(scores) if scores else [chosen],
         "scores": {str(k): v for k, v in scores.items()},
         "chosen_steps": chosen,
-        "in_speed_loop": bool(scored_in) and bool(scores),
+        "in_speed_loop": scored_in is not None and bool(scores),
     }
     meta["description"] = describe(env_cfg, chosen, run_config.get("init_from"))
-    meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]),
-                                           in_loop.get("speed_loop"))  # fmt: skip
+    meta["regression"] = regression_record(load_checkpoint_policy(ckpts[chosen]), file_loop)
     meta["speed_loop"] = loop
     return write_policy_files(ckpts[chosen] / MODEL, out, meta)
 
@@ -449,9 +446,7 @@ def regression_record(policy: Policy, speed_loop=OWN_LOOP) -> dict:
     from lorm.utils import cpu_model
 
     cfg = regression_config(policy.env_config)
-    loop = (
-        policy.speed_loop if isinstance(speed_loop, str) and speed_loop == OWN_LOOP else speed_loop
-    )
+    loop = policy.speed_loop if speed_loop == OWN_LOOP else speed_loop
     rollout, _ = run_episode(policy, cfg, REGRESSION_STEPS, REGRESSION_SEED, policy.name,
                              speed_loop=loop)  # fmt: skip
     m = compute_metrics(rollout)
