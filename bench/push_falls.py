@@ -12,7 +12,8 @@ drawn per seed, so a seed meets the same pushes from every start.
 
 Prints one line per size bin (pushes met, falls after) or per fixed force (falls) and, last, one
 JSON line with every count. Bins: fore-aft 0-6, 6-8, 8-10 N, forward or backward; sideways 0-3,
-3-6 N. A bin's "pushes" counts every push an episode met before it ended, once per start.
+3-6 N, every one listed (a bin no episode met says "pushes 0", and a note on stderr names it).
+A bin's "pushes" counts every push an episode met before it ended, once per start.
 """
 
 from __future__ import annotations
@@ -55,6 +56,16 @@ def push_bin(force) -> str:
     return f"{direction} above {low:g} N"
 
 
+def all_bins() -> list[str]:
+    """Every bin :func:`push_bin` gives to a push of the paper's sizes, in its order of sizes."""
+    out = []
+    for direction, edges in (("backward", FORE_AFT_EDGES), ("forward", FORE_AFT_EDGES),
+                             ("sideways", SIDEWAYS_EDGES)):  # fmt: skip
+        lows = (0.0, *edges[:-1])
+        out += [f"{direction} {low:g}-{edge:g} N" for low, edge in zip(lows, edges, strict=True)]
+    return out
+
+
 def push_starts(push_force: np.ndarray, end: int) -> list[int]:
     """The steps at which a push began, up to step ``end`` included (lorm.viz.push_windows)."""
     return [first for first, _ in push_windows(push_force[: end + 1])]
@@ -90,7 +101,10 @@ def falls_by_last_push(policy, seeds: list[int], steps: int = 1440, vx: float = 
                 after[push_bin(rollout.push_force[starts[-1]])] += 1
             else:
                 unexplained += 1
-    bins = {b: {"pushes": met[b], "falls_after": after[b]} for b in sorted(met)}
+    # every bin, those no episode met included (a seed draws its pushes once for all 18 starts,
+    # so ten seeds can miss a bin: seeds 100-109 draw no backward push above 8 N)
+    names = all_bins() + sorted(set(met) - set(all_bins()))
+    bins = {b: {"pushes": met[b], "falls_after": after[b]} for b in names}
     return {"episodes": len(out), "falls": falls, "falls_before_any_push": unexplained,
             "by_last_push": bins}  # fmt: skip
 
@@ -145,6 +159,10 @@ def main(argv: list[str] | None = None) -> None:
               "pushes, from every start")  # fmt: skip
         for name, row in result["by_last_push"].items():
             print(f"  {name:18s} pushes {row['pushes']:4d}  falls after {row['falls_after']:3d}")
+        missed = [name for name, row in result["by_last_push"].items() if not row["pushes"]]
+        if missed:
+            print(f"note: no episode at these seeds met a push of {', '.join(missed)}; their "
+                  "falls are not measured here", file=sys.stderr)  # fmt: skip
         summary.update(result)
     print(json.dumps(summary))
 

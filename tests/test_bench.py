@@ -125,9 +125,15 @@ def test_push_falls_counts_the_walk_under_pushes(capsys):
     import push_falls
 
     push_falls.main(["--policy", "walk", "--seeds", "0", "--steps", "150"])
-    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out.strip().splitlines()[-1])
     assert summary["episodes"] == 18 and summary["falls_before_any_push"] == 0
     assert sum(row["pushes"] for row in summary["by_last_push"].values()) == 18
+    # one push met (the same from every start): every other bin is listed with none, and named
+    assert list(summary["by_last_push"]) == push_falls.all_bins()
+    unmet = [name for name, row in summary["by_last_push"].items() if not row["pushes"]]
+    assert len(unmet) == len(push_falls.all_bins()) - 1
+    assert f"no episode at these seeds met a push of {', '.join(unmet)}" in captured.err
     after = sum(row["falls_after"] for row in summary["by_last_push"].values())
     assert after == summary["falls"]
     from lorm.policies import load_policy
