@@ -149,14 +149,14 @@ def test_every_example_config_reads():
             same = dataclasses.replace(env_cfg.pushes, recovery="all")
             pushes.setdefault(config.name, []).append((same, train_cfg.total_steps))
     assert all(len(set(map(repr, same))) == 1 for same in pushes.values())
-    # runs v55-v57 (examples/walk-30/, run.sh): each stage 2 starts from stage 1's run, which is
+    # runs v55-v58 (examples/walk-30/, run.sh): each stage 2 starts from stage 1's run, which is
     # walk-base.toml stopped at 4.25M samples with every push large, and keeps its commands
     base_env, base_train = read[examples / "walk-base.toml"]
     stage1_env, stage1_train = read[examples / "walk-30" / "1-base.toml"]
     assert stage1_train.total_steps == 4_250_000 < base_train.total_steps
     assert stage1_env.pushes == dataclasses.replace(base_env.pushes, min_scale=0.6)
     stage2 = sorted((examples / "walk-30").glob("2-*.toml"))
-    assert len(stage2) == 3
+    assert len(stage2) == 4
     for config in stage2:
         env_cfg, train_cfg = read[config]
         assert train_cfg.init_from == "runs/walk-30/1-base/policy.zip", config

@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Runs v55-v57 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
+# Runs v55-v58 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
 # stages (1-base: from scratch, 4.25M samples; then one stage 2 of 1M samples), then the
 # selection of stage 2's checkpoints in the speed loop (not counted as training):
 #   examples/walk-30/run.sh [STAGE2 [OUT]]
-#     STAGE2  2-pushes (run v55, the default), 2-side-steps (v56) or 2-wide-side-steps (v57)
+#     STAGE2  2-pushes (run v55, the default), 2-side-steps (v56), 2-wide-side-steps (v57) or
+#             2-pushes-more-updates (v58)
 #     OUT     default runs/walk-30/selected-STAGE2.zip
 # Runs go to runs/walk-30/STAGE; a finished stage is kept, an interrupted one resumed.
 set -euo pipefail
