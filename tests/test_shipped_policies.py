@@ -163,3 +163,13 @@ def test_every_example_config_reads():
         assert train_cfg.total_steps == 1_000_000 and env_cfg.randomization.ramp_steps == 0
         side = {"vy_sigma": walk_commands.vy_sigma, "vy_weight": walk_commands.vy_weight}
         assert dataclasses.replace(env_cfg.command, **side) == walk_commands, config
+    # run v59 (examples/walk-30-updates/): v55's stage 1 and v58's stage 2, both with v58's update
+    (env1, train1), (env2, train2) = (read[examples / "walk-30-updates" / f] for f in
+                                      ("1-base.toml", "2-pushes.toml"))  # fmt: skip
+    more = read[examples / "walk-30" / "2-pushes-more-updates.toml"]
+    assert env1 == stage1_env and env2 == more[0]
+    assert dataclasses.replace(train1, batch_size=1024, n_epochs=5) == stage1_train
+    assert (train1.batch_size, train1.n_epochs) == (more[1].batch_size, more[1].n_epochs)
+    assert train2 == dataclasses.replace(
+        more[1], init_from="runs/walk-30-updates/1-base/policy.zip"
+    )
