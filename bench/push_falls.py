@@ -57,13 +57,10 @@ def push_bin(force) -> str:
 
 
 def all_bins() -> list[str]:
-    """Every bin :func:`push_bin` gives to a push of the paper's sizes, in its order of sizes."""
-    out = []
-    for direction, edges in (("backward", FORE_AFT_EDGES), ("forward", FORE_AFT_EDGES),
-                             ("sideways", SIDEWAYS_EDGES)):  # fmt: skip
-        lows = (0.0, *edges[:-1])
-        out += [f"{direction} {low:g}-{edge:g} N" for low, edge in zip(lows, edges, strict=True)]
-    return out
+    """Every bin :func:`push_bin` gives to a push of the paper's sizes (each bin's largest push
+    named by it), backward, forward, then sideways, each by size."""
+    fore_aft = [push_bin((sign * edge, 0.0)) for sign in (-1, 1) for edge in FORE_AFT_EDGES]
+    return fore_aft + [push_bin((0.0, edge)) for edge in SIDEWAYS_EDGES]
 
 
 def push_starts(push_force: np.ndarray, end: int) -> list[int]:
@@ -103,7 +100,8 @@ def falls_by_last_push(policy, seeds: list[int], steps: int = 1440, vx: float = 
                 unexplained += 1
     # every bin, those no episode met included (a seed draws its pushes once for all 18 starts,
     # so ten seeds can miss a bin: seeds 100-109 draw no backward push above 8 N)
-    names = all_bins() + sorted(set(met) - set(all_bins()))
+    paper = all_bins()
+    names = paper + sorted(set(met) - set(paper))
     bins = {b: {"pushes": met[b], "falls_after": after[b]} for b in names}
     return {"episodes": len(out), "falls": falls, "falls_before_any_push": unexplained,
             "by_last_push": bins}  # fmt: skip

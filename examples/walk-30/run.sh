@@ -1,27 +1,31 @@
 #!/usr/bin/env bash
-# Runs v55-v58 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
+# Runs v55-v59 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
 # stages (1-base: from scratch, 4.25M samples; then one stage 2 of 1M samples), then the
 # selection of stage 2's checkpoints in the speed loop (not counted as training):
 #   examples/walk-30/run.sh [STAGE2 [OUT]]
 #     STAGE2  2-pushes (run v55, the default), 2-side-steps (v56), 2-wide-side-steps (v57) or
 #             2-pushes-more-updates (v58)
-#     OUT     default runs/walk-30/selected-STAGE2.zip
-# Runs go to runs/walk-30/STAGE; a finished stage is kept, an interrupted one resumed.
+#   examples/walk-30-updates/run.sh [2-pushes [OUT]]
+#             run v59: that folder's two stages (a link to this script)
+#     OUT     default runs/FOLDER/selected-STAGE2.zip
+# The configs are the folder's; runs go to runs/FOLDER/STAGE; a finished stage is kept, an
+# interrupted one resumed.
 set -euo pipefail
+folder="$(basename "$(dirname "$0")")"  # walk-30, or walk-30-updates (links to this script)
 cd "$(dirname "$0")/../.."
 stage2="${1:-2-pushes}"
 case "$stage2" in
   1-base|*[!a-z0-9-]*|"") stage2="";;
 esac
-if [ -z "$stage2" ] || [ ! -f "examples/walk-30/$stage2.toml" ]; then
-  echo "run.sh: unknown STAGE2 '${1:-}'; valid: $(cd examples/walk-30 && ls 2-*.toml | sed 's/.toml//' | tr '\n' ' ')" >&2
+if [ -z "$stage2" ] || [ ! -f "examples/$folder/$stage2.toml" ]; then
+  echo "run.sh: unknown STAGE2 '${1:-}'; valid: $(cd "examples/$folder" && ls 2-*.toml | sed 's/.toml//' | tr '\n' ' ')" >&2
   exit 2
 fi
-out="${2:-runs/walk-30/selected-$stage2.zip}"
+out="${2:-runs/$folder/selected-$stage2.zip}"
 for step in 1-base "$stage2"; do
-  run="runs/walk-30/$step"
+  run="runs/$folder/$step"
   if [ -f "$run/policy.zip" ]; then echo "$run: done"; continue; fi
   if [ -f "$run/config.json" ]; then lorm train --out "$run" --resume
-  else lorm train --config "examples/walk-30/$step.toml" --out "$run"; fi
+  else lorm train --config "examples/$folder/$step.toml" --out "$run"; fi
 done
-lorm export "runs/walk-30/$stage2" --best walk-conditions --speed-loop-set ki_y=0.3 --out "$out"
+lorm export "runs/$folder/$stage2" --best walk-conditions --speed-loop-set ki_y=0.3 --out "$out"
