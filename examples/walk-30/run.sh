@@ -4,7 +4,7 @@
 # selection of stage 2's checkpoints in the speed loop (not counted as training):
 #   examples/walk-30/run.sh [STAGE2 [OUT]]
 #     STAGE2  2-pushes (run v55, the default), 2-side-steps (v56), 2-wide-side-steps (v57) or
-#             2-pushes-more-updates (v58)
+#             2-pushes-more-updates (v58) or 2-pushes-2m (v60: v58 for 2M samples)
 #   examples/walk-30-updates/run.sh [2-pushes [OUT]]
 #             run v59: that folder's two stages (a link to this script)
 #     OUT     default runs/FOLDER/selected-STAGE2.zip
