@@ -554,6 +554,33 @@ def test_curriculum_grows_the_randomization_with_training_samples():
     assert np.all(np.abs(sim.push[:, 0]) <= 5.0) and np.abs(sim.push).max() > 0
 
 
+def test_pushes_follow_their_own_curriculum_where_they_have_one():
+    """PushConfig.ramp_steps: the pushes grow over their own ramp, the other terms over the
+    randomization's; without it the pushes follow the randomization's ramp (the same draws)."""
+    from lorm.envs.config import PushConfig
+
+    rz = dataclasses.replace(RANDOM, ramp_steps=1000)
+    pushes = PushConfig(force_x=10.0, force_y=6.0, interval=5, duration=2, start=0)
+    sims = {}
+    for ramp in (0, 250):
+        cfg = _cmd(seed=0, randomization=rz, pushes=dataclasses.replace(pushes, ramp_steps=ramp))
+        sim = LormBatch(cfg, num_envs=6)
+        sim.curriculum_steps = 500  # the randomization at half strength, ramp 250 at full
+        sim.reset()
+        sim.step(np.zeros((6, 12)))
+        sims[ramp] = sim
+    assert sims[0].push_strength == sims[0].strength == 0.5
+    assert sims[250].push_strength == 1.0 and sims[250].strength == 0.5
+    np.testing.assert_array_equal(sims[250].push, 2 * sims[0].push)  # the same draws, full size
+    assert np.abs(sims[250].push[:, 0]).max() > 5.0
+    ratio = sims[250].batch.expanded("body_mass")[:, 1:] / sims[250].model.body_mass[1:]
+    assert np.all((ratio >= 0.925 - 1e-12) & (ratio <= 1.075 + 1e-12))  # masses: half the range
+    sims[250].curriculum_steps = None  # outside training: full size
+    assert sims[250].push_strength == 1.0
+    with pytest.raises(ValueError, match="pushes.ramp_steps must be an integer >= 0; got -1"):
+        PushConfig(ramp_steps=-1)
+
+
 def test_experiment_conditions_evaluate_a_commanded_policy_on_their_own_ground():
     """The robustness conditions (experiments, bench/evaluate_policies.py) start from the one
     evaluation rule: a held command, no randomization, the condition's terrain and pushes."""

@@ -156,11 +156,12 @@ def test_every_example_config_reads():
     assert stage1_train.total_steps == 4_250_000 < base_train.total_steps
     assert stage1_env.pushes == dataclasses.replace(base_env.pushes, min_scale=0.6)
     stage2 = sorted((examples / "walk-30").glob("2-*.toml"))
-    assert len(stage2) == 4
+    assert len(stage2) == 5
     for config in stage2:
         env_cfg, train_cfg = read[config]
         assert train_cfg.init_from == "runs/walk-30/1-base/policy.zip", config
-        assert train_cfg.total_steps == 1_000_000 and env_cfg.randomization.ramp_steps == 0
+        samples = 2_000_000 if config.stem == "2-pushes-2m" else 1_000_000  # run v60: twice v58
+        assert train_cfg.total_steps == samples and env_cfg.randomization.ramp_steps == 0
         side = {"vy_sigma": walk_commands.vy_sigma, "vy_weight": walk_commands.vy_weight}
         assert dataclasses.replace(env_cfg.command, **side) == walk_commands, config
     # run v59 (examples/walk-30-updates/): v55's stage 1 and v58's stage 2, both with v58's update
@@ -172,4 +173,15 @@ def test_every_example_config_reads():
     assert (train1.batch_size, train1.n_epochs) == (more[1].batch_size, more[1].n_epochs)
     assert train2 == dataclasses.replace(
         more[1], init_from="runs/walk-30-updates/1-base/policy.zip"
+    )
+    # run v61 (examples/walk-30-push-ramp/): v55's stage 1 with the pushes' own ramp, v58's stage 2
+    (env1, train1), (env2, train2) = (read[examples / "walk-30-push-ramp" / f] for f in
+                                      ("1-base.toml", "2-pushes.toml"))  # fmt: skip
+    assert train1 == stage1_train and env2 == more[0]
+    assert env1 == dataclasses.replace(
+        stage1_env, pushes=dataclasses.replace(stage1_env.pushes, ramp_steps=2_500_000)
+    )
+    assert env1.pushes.ramp_steps < env1.randomization.ramp_steps
+    assert train2 == dataclasses.replace(
+        more[1], init_from="runs/walk-30-push-ramp/1-base/policy.zip"
     )

@@ -1,17 +1,19 @@
 #!/usr/bin/env bash
-# Runs v55-v59 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
-# stages (1-base: from scratch, 4.25M samples; then one stage 2 of 1M samples), then the
+# Runs v55-v61 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
+# stages (1-base: from scratch, 4.25M samples; then one stage 2, 1M samples but v60's 2M), then the
 # selection of stage 2's checkpoints in the speed loop (not counted as training):
 #   examples/walk-30/run.sh [STAGE2 [OUT]]
 #     STAGE2  2-pushes (run v55, the default), 2-side-steps (v56), 2-wide-side-steps (v57) or
 #             2-pushes-more-updates (v58) or 2-pushes-2m (v60: v58 for 2M samples)
 #   examples/walk-30-updates/run.sh [2-pushes [OUT]]
 #             run v59: that folder's two stages (a link to this script)
+#   examples/walk-30-push-ramp/run.sh [2-pushes [OUT]]
+#             run v61: stage 1 with the pushes at full size from 2.5M samples, then v58's stage 2
 #     OUT     default runs/FOLDER/selected-STAGE2.zip
 # The configs are the folder's; runs go to runs/FOLDER/STAGE; a finished stage is kept, an
 # interrupted one resumed.
 set -euo pipefail
-folder="$(basename "$(dirname "$0")")"  # walk-30, or walk-30-updates (links to this script)
+folder="$(basename "$(dirname "$0")")"  # walk-30, or a folder whose run.sh links to this one
 cd "$(dirname "$0")/../.."
 stage2="${1:-2-pushes}"
 case "$stage2" in

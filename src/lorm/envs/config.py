@@ -72,7 +72,13 @@ class PushConfig:
     Eq. 20's 50 L_max, Eq. 21's 1), so that in the window only staying up counts; the heading
     penalty (Eq. 22) stays. Zeroing w_I instead would leave only the task terms, which go negative
     while a push slows the robot, and make a fall pay more than a slow recovery. It changes the
-    reward, never the physics, the observations or an evaluation's metrics."""
+    reward, never the physics, the observations or an evaluation's metrics.
+
+    ``ramp_steps`` (ours; 0 = off) gives the pushes a curriculum of their own: over the first
+    ``ramp_steps`` training samples their forces grow from 0 to full, whatever the
+    randomization's ``ramp_steps`` (which grows them otherwise), so that a training can meet
+    full-size pushes before the rest of the randomization is at full strength. Outside training
+    the pushes are at full size, as every other term."""
 
     force_x: float = 0.0  # [N] paper: up to 10 N fore-aft
     force_y: float = 0.0  # [N] paper: up to 6 N sideways
@@ -84,6 +90,7 @@ class PushConfig:
     min_scale: float = 0.0  # random pushes' smallest size, a fraction of force_x / force_y
     recovery_steps: int = 0  # [control steps] imitation pays in full from each push's start
     recovery: str = "imitation"  # what the window pays in full: "imitation" or "all" (+ velocity)
+    ramp_steps: int = 0  # [training samples] the pushes' own curriculum, 0 = the randomization's
 
     def __post_init__(self) -> None:
         if not isinstance(self.axes, str) or self.axes not in PUSH_AXES:
@@ -103,6 +110,8 @@ class PushConfig:
         for name in ("interval", "duration", "start", "recovery_steps"):
             if not is_integer(getattr(self, name)):
                 raise ValueError(f"pushes.{name} must be an integer; got {getattr(self, name)!r}")
+        if not is_integer(self.ramp_steps) or self.ramp_steps < 0:
+            raise ValueError(f"pushes.ramp_steps must be an integer >= 0; got {self.ramp_steps!r}")
         flag("pushes.random", self.random)
         if not (is_number(self.min_scale) and 0.0 <= self.min_scale <= 1.0):
             raise ValueError(f"pushes.min_scale must be in [0, 1]; got {self.min_scale!r}")

@@ -169,13 +169,23 @@ class LormBatch:
         if self.commanded:
             self._init_command_state()
 
-    @property
-    def strength(self) -> float:
-        """The randomization curriculum's strength in [0, 1] (RandomizationConfig.ramp_steps)."""
-        ramp = self.config.randomization.ramp_steps
+    def _ramp(self, ramp: int) -> float:
+        """A curriculum's strength in [0, 1] after ``ramp`` training samples (1 outside training)."""
         if ramp == 0 or self.curriculum_steps is None:
             return 1.0
         return min(1.0, self.curriculum_steps / ramp)
+
+    @property
+    def strength(self) -> float:
+        """The randomization curriculum's strength in [0, 1] (RandomizationConfig.ramp_steps)."""
+        return self._ramp(self.config.randomization.ramp_steps)
+
+    @property
+    def push_strength(self) -> float:
+        """The pushes' size in [0, 1] of full: their own curriculum (PushConfig.ramp_steps) where
+        they have one, else the randomization's."""
+        p = self.config.pushes
+        return self._ramp(p.ramp_steps) if p.ramp_steps else self.strength
 
     # --- task "command" ---------------------------------------------------------------------
     def _init_command_state(self) -> None:
@@ -524,8 +534,8 @@ class LormBatch:
             if p.min_scale:  # sizes in [min_scale, 1] x force, the sign kept: the same draws
                 fx = np.sign(fx) * (p.min_scale * abs(p.force_x) + (1 - p.min_scale) * abs(fx))
                 fy = np.sign(fy) * (p.min_scale * abs(p.force_y) + (1 - p.min_scale) * abs(fy))
-            if self.config.randomization.ramp_steps:  # the curriculum grows the pushes too
-                fx, fy = fx * self.strength, fy * self.strength
+            if p.ramp_steps or self.config.randomization.ramp_steps:  # a curriculum grows them
+                fx, fy = fx * self.push_strength, fy * self.push_strength
             if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways, even odds
                 if rng.integers(2) == 0:
                     fy = 0.0

@@ -95,6 +95,7 @@ class LormEnv(gym.Env):
     | min_scale (ours; 0 = off) | random pushes' sizes uniform in [min_scale, 1] × force, either sign: more large pushes than the paper's draw | fraction |
     | recovery_steps (ours; 0 = off) | for that many steps from each push's start the reward counts R_I = 1 (Eq. 19): the legs may leave the reference to recover | control steps |
     | recovery="all" | in that window the velocity reward pays its maximum too (only staying up counts; Eq. 22's penalty stays) | |
+    | ramp_steps (ours; 0 = off) | in training the forces grow from 0 to full over this many samples, their own curriculum instead of the randomization's ramp_steps | samples |
 
     ``info["push_force"]`` is the force (x, y, z) in the world frame acting during the step.
 
