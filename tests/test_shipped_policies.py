@@ -185,3 +185,8 @@ def test_every_example_config_reads():
     assert train2 == dataclasses.replace(
         more[1], init_from="runs/walk-30-push-ramp/1-base/policy.zip"
     )
+    # run v62: v61's stage 2 with three times the zero commands, nothing else
+    env3, train3 = read[examples / "walk-30-push-ramp" / "2-pushes-stops.toml"]
+    assert train3 == train2 and env3 == dataclasses.replace(
+        env2, command=dataclasses.replace(env2.command, zero_prob=0.15)
+    )

@@ -7,8 +7,9 @@
 #             2-pushes-more-updates (v58) or 2-pushes-2m (v60: v58 for 2M samples)
 #   examples/walk-30-updates/run.sh [2-pushes [OUT]]
 #             run v59: that folder's two stages (a link to this script)
-#   examples/walk-30-push-ramp/run.sh [2-pushes [OUT]]
-#             run v61: stage 1 with the pushes at full size from 2.5M samples, then v58's stage 2
+#   examples/walk-30-push-ramp/run.sh [2-pushes|2-pushes-stops [OUT]]
+#             run v61: stage 1 with the pushes at full size from 2.5M samples, then v58's stage 2;
+#             2-pushes-stops: run v62, v61's stage 2 with three times the zero commands
 #     OUT     default runs/FOLDER/selected-STAGE2.zip
 # The configs are the folder's; runs go to runs/FOLDER/STAGE; a finished stage is kept, an
 # interrupted one resumed.
