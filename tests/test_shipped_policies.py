@@ -185,6 +185,16 @@ def test_every_example_config_reads():
     assert train2 == dataclasses.replace(
         more[1], init_from="runs/walk-30-push-ramp/1-base/policy.zip"
     )
+    # run v63 (examples/walk-30-push-ramp-early/): v61's two stages, the pushes full from 1.5M
+    (env4, train4), (env5, train5) = (read[examples / "walk-30-push-ramp-early" / f] for f in
+                                      ("1-base.toml", "2-pushes.toml"))  # fmt: skip
+    assert train4 == train1 and env5 == env2
+    assert env4 == dataclasses.replace(
+        env1, pushes=dataclasses.replace(env1.pushes, ramp_steps=1_500_000)
+    )
+    assert train5 == dataclasses.replace(
+        train2, init_from="runs/walk-30-push-ramp-early/1-base/policy.zip"
+    )
     # run v62: v61's stage 2 with three times the zero commands, nothing else
     env3, train3 = read[examples / "walk-30-push-ramp" / "2-pushes-stops.toml"]
     assert train3 == train2 and env3 == dataclasses.replace(

@@ -10,6 +10,8 @@
 #   examples/walk-30-push-ramp/run.sh [2-pushes|2-pushes-stops [OUT]]
 #             run v61: stage 1 with the pushes at full size from 2.5M samples, then v58's stage 2;
 #             2-pushes-stops: run v62, v61's stage 2 with three times the zero commands
+#   examples/walk-30-push-ramp-early/run.sh [2-pushes [OUT]]
+#             run v63: v61 with the pushes at full size from 1.5M samples
 #     OUT     default runs/FOLDER/selected-STAGE2.zip
 # The configs are the folder's; runs go to runs/FOLDER/STAGE; a finished stage is kept, an
 # interrupted one resumed.
