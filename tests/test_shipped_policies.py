@@ -164,9 +164,12 @@ def test_every_example_config_reads():
         assert train_cfg.total_steps == samples and env_cfg.randomization.ramp_steps == 0
         side = {"vy_sigma": walk_commands.vy_sigma, "vy_weight": walk_commands.vy_weight}
         assert dataclasses.replace(env_cfg.command, **side) == walk_commands, config
+
     # run v59 (examples/walk-30-updates/): v55's stage 1 and v58's stage 2, both with v58's update
-    (env1, train1), (env2, train2) = (read[examples / "walk-30-updates" / f] for f in
-                                      ("1-base.toml", "2-pushes.toml"))  # fmt: skip
+    def two_stages(folder: str):  # a folder whose run.sh links to walk-30's: its two configs
+        return (read[examples / folder / f] for f in ("1-base.toml", "2-pushes.toml"))
+
+    (env1, train1), (env2, train2) = two_stages("walk-30-updates")
     more = read[examples / "walk-30" / "2-pushes-more-updates.toml"]
     assert env1 == stage1_env and env2 == more[0]
     assert dataclasses.replace(train1, batch_size=1024, n_epochs=5) == stage1_train
@@ -175,8 +178,7 @@ def test_every_example_config_reads():
         more[1], init_from="runs/walk-30-updates/1-base/policy.zip"
     )
     # run v61 (examples/walk-30-push-ramp/): v55's stage 1 with the pushes' own ramp, v58's stage 2
-    (env1, train1), (env2, train2) = (read[examples / "walk-30-push-ramp" / f] for f in
-                                      ("1-base.toml", "2-pushes.toml"))  # fmt: skip
+    (env1, train1), (env2, train2) = two_stages("walk-30-push-ramp")
     assert train1 == stage1_train and env2 == more[0]
     assert env1 == dataclasses.replace(
         stage1_env, pushes=dataclasses.replace(stage1_env.pushes, ramp_steps=2_500_000)
@@ -186,8 +188,7 @@ def test_every_example_config_reads():
         more[1], init_from="runs/walk-30-push-ramp/1-base/policy.zip"
     )
     # run v63 (examples/walk-30-push-ramp-early/): v61's two stages, the pushes full from 1.5M
-    (env4, train4), (env5, train5) = (read[examples / "walk-30-push-ramp-early" / f] for f in
-                                      ("1-base.toml", "2-pushes.toml"))  # fmt: skip
+    (env4, train4), (env5, train5) = two_stages("walk-30-push-ramp-early")
     assert train4 == train1 and env5 == env2
     assert env4 == dataclasses.replace(
         env1, pushes=dataclasses.replace(env1.pushes, ramp_steps=1_500_000)

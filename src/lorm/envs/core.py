@@ -534,8 +534,7 @@ class LormBatch:
             if p.min_scale:  # sizes in [min_scale, 1] x force, the sign kept: the same draws
                 fx = np.sign(fx) * (p.min_scale * abs(p.force_x) + (1 - p.min_scale) * abs(fx))
                 fy = np.sign(fy) * (p.min_scale * abs(p.force_y) + (1 - p.min_scale) * abs(fy))
-            if p.ramp_steps or self.config.randomization.ramp_steps:  # a curriculum grows them
-                fx, fy = fx * self.push_strength, fy * self.push_strength
+            fx, fy = fx * self.push_strength, fy * self.push_strength  # 1 without a curriculum
             if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways, even odds
                 if rng.integers(2) == 0:
                     fy = 0.0
