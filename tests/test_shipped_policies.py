@@ -201,3 +201,12 @@ def test_every_example_config_reads():
     assert train3 == train2 and env3 == dataclasses.replace(
         env2, command=dataclasses.replace(env2.command, zero_prob=0.15)
     )
+    # runs v64 and v65: v63's stage 2 with fore-aft pushes up to 12 N, or one every 100 steps
+    for name, change in (
+        ("2-pushes-12n", {"force_x": 12.0}),
+        ("2-pushes-often", {"interval": 100}),
+    ):
+        env6, train6 = read[examples / "walk-30-push-ramp-early" / f"{name}.toml"]
+        assert train6 == train5 and env6 == dataclasses.replace(
+            env5, pushes=dataclasses.replace(env5.pushes, **change)
+        ), name
