@@ -210,3 +210,12 @@ def test_every_example_config_reads():
         assert train6 == train5 and env6 == dataclasses.replace(
             env5, pushes=dataclasses.replace(env5.pushes, **change)
         ), name
+    # run v66 (examples/walk-30-recovery/): v63's stage 1 with stage 2's recovery windows
+    (env7, train7), (env8, train8) = two_stages("walk-30-recovery")
+    assert train7 == train4 and env8 == env5
+    window = {"recovery_steps": env5.pushes.recovery_steps, "recovery": env5.pushes.recovery}
+    assert env7 == dataclasses.replace(env4, pushes=dataclasses.replace(env4.pushes, **window))
+    assert env4.pushes.recovery_steps == 0 < env7.pushes.recovery_steps == 40
+    assert train8 == dataclasses.replace(
+        train5, init_from="runs/walk-30-recovery/1-base/policy.zip"
+    )
