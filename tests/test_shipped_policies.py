@@ -219,3 +219,11 @@ def test_every_example_config_reads():
     assert train8 == dataclasses.replace(
         train5, init_from="runs/walk-30-recovery/1-base/policy.zip"
     )
+    # run v67 (examples/walk-30-push-ramp-earlier/): v63 with the pushes full from 0.5M samples
+    (env9, train9), (env10, train10) = two_stages("walk-30-push-ramp-earlier")
+    assert train9 == train4 and env10 == env5
+    assert env9 == dataclasses.replace(
+        env4, pushes=dataclasses.replace(env4.pushes, ramp_steps=500_000)
+    )
+    earlier = "runs/walk-30-push-ramp-earlier/1-base/policy.zip"
+    assert train10 == dataclasses.replace(train5, init_from=earlier)
