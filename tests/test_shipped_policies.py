@@ -177,30 +177,32 @@ def test_every_example_config_reads():
     assert train2 == dataclasses.replace(
         more[1], init_from="runs/walk-30-updates/1-base/policy.zip"
     )
+
+    def pushes_changed(folder: str, stage1, stage2, **pushes):
+        """folder's two stages: stage 1 is ``stage1`` (env, train) with ``pushes`` changed, and
+        stage 2 is ``stage2`` started from folder's own stage 1."""
+        (env_a, train_a), (env_b, train_b) = two_stages(folder)
+        env, train = stage1
+        assert train_a == train and env_b == stage2[0], folder
+        assert env_a == dataclasses.replace(env, pushes=dataclasses.replace(env.pushes, **pushes))
+        init = f"runs/{folder}/1-base/policy.zip"
+        assert train_b == dataclasses.replace(stage2[1], init_from=init), folder
+        return (env_a, train_a), (env_b, train_b)
+
     # run v61 (examples/walk-30-push-ramp/): v55's stage 1 with the pushes' own ramp, v58's stage 2
-    (env1, train1), (env2, train2) = two_stages("walk-30-push-ramp")
-    assert train1 == stage1_train and env2 == more[0]
-    assert env1 == dataclasses.replace(
-        stage1_env, pushes=dataclasses.replace(stage1_env.pushes, ramp_steps=2_500_000)
+    v61 = pushes_changed(
+        "walk-30-push-ramp", (stage1_env, stage1_train), more, ramp_steps=2_500_000
     )
+    (env1, _), (env2, train2) = v61
     assert env1.pushes.ramp_steps < env1.randomization.ramp_steps
-    assert train2 == dataclasses.replace(
-        more[1], init_from="runs/walk-30-push-ramp/1-base/policy.zip"
-    )
-    # run v63 (examples/walk-30-push-ramp-early/): v61's two stages, the pushes full from 1.5M
-    (env4, train4), (env5, train5) = two_stages("walk-30-push-ramp-early")
-    assert train4 == train1 and env5 == env2
-    assert env4 == dataclasses.replace(
-        env1, pushes=dataclasses.replace(env1.pushes, ramp_steps=1_500_000)
-    )
-    assert train5 == dataclasses.replace(
-        train2, init_from="runs/walk-30-push-ramp-early/1-base/policy.zip"
-    )
     # run v62: v61's stage 2 with three times the zero commands, nothing else
     env3, train3 = read[examples / "walk-30-push-ramp" / "2-pushes-stops.toml"]
     assert train3 == train2 and env3 == dataclasses.replace(
         env2, command=dataclasses.replace(env2.command, zero_prob=0.15)
     )
+    # run v63 (examples/walk-30-push-ramp-early/): v61's two stages, the pushes full from 1.5M
+    v63 = pushes_changed("walk-30-push-ramp-early", *v61, ramp_steps=1_500_000)
+    (env4, _), (env5, train5) = v63
     # runs v64 and v65: v63's stage 2 with fore-aft pushes up to 12 N, or one every 100 steps
     for name, change in (
         ("2-pushes-12n", {"force_x": 12.0}),
@@ -211,19 +213,8 @@ def test_every_example_config_reads():
             env5, pushes=dataclasses.replace(env5.pushes, **change)
         ), name
     # run v66 (examples/walk-30-recovery/): v63's stage 1 with stage 2's recovery windows
-    (env7, train7), (env8, train8) = two_stages("walk-30-recovery")
-    assert train7 == train4 and env8 == env5
     window = {"recovery_steps": env5.pushes.recovery_steps, "recovery": env5.pushes.recovery}
-    assert env7 == dataclasses.replace(env4, pushes=dataclasses.replace(env4.pushes, **window))
+    (env7, _), _ = pushes_changed("walk-30-recovery", *v63, **window)
     assert env4.pushes.recovery_steps == 0 < env7.pushes.recovery_steps == 40
-    assert train8 == dataclasses.replace(
-        train5, init_from="runs/walk-30-recovery/1-base/policy.zip"
-    )
     # run v67 (examples/walk-30-push-ramp-earlier/): v63 with the pushes full from 0.5M samples
-    (env9, train9), (env10, train10) = two_stages("walk-30-push-ramp-earlier")
-    assert train9 == train4 and env10 == env5
-    assert env9 == dataclasses.replace(
-        env4, pushes=dataclasses.replace(env4.pushes, ramp_steps=500_000)
-    )
-    earlier = "runs/walk-30-push-ramp-earlier/1-base/policy.zip"
-    assert train10 == dataclasses.replace(train5, init_from=earlier)
+    pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
