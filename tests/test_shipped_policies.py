@@ -218,3 +218,5 @@ def test_every_example_config_reads():
     assert env4.pushes.recovery_steps == 0 < env7.pushes.recovery_steps == 40
     # run v67 (examples/walk-30-push-ramp-earlier/): v63 with the pushes full from 0.5M samples
     pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
+    # run v68 (examples/walk-30-push-often/): v63 with a push every 100 steps in stage 1
+    pushes_changed("walk-30-push-often", *v63, interval=100)
