@@ -403,12 +403,17 @@ def test_random_pushes_are_bounded_and_constant_during_a_push():
 
 
 def _push_draws(
-    axes: str, fx: float = 10.0, fy: float = 6.0, pushes: int = 40, min_scale: float = 0.0
+    axes: str,
+    fx: float = 10.0,
+    fy: float = 6.0,
+    pushes: int = 40,
+    min_scale: float = 0.0,
+    fore_aft_prob: float = 0.5,
 ) -> np.ndarray:
     """The force of each of ``pushes`` random pushes (one step each, every step)."""
     cfg = PushConfig(
         force_x=fx, force_y=fy, random=True, axes=axes, interval=1, duration=1, start=0,
-        min_scale=min_scale,
+        min_scale=min_scale, fore_aft_prob=fore_aft_prob,
     )  # fmt: skip
     env = _env(init="fsi", pushes=cfg)
     env.reset(seed=7)
@@ -432,6 +437,25 @@ def test_random_pushes_along_one_axis_at_a_time():
     # with one force zero every push is along the other axis
     only_x = _push_draws("one", fy=0.0, pushes=10)
     assert np.all(only_x[:, 0] != 0) and np.all(only_x[:, 1] == 0)
+
+
+def test_random_pushes_fore_aft_odds():
+    """PushConfig.fore_aft_prob: the odds of a fore-aft push with axes "one"; 0 and 1 leave one
+    axis, and any odds keep one axis at a time and the sizes in range."""
+    for odds, low, high in ((0.0, 0, 0), (1.0, 120, 120), (0.8, 84, 108), (0.2, 12, 36)):
+        forces = _push_draws("one", pushes=120, fore_aft_prob=odds)
+        fore_aft, sideways = forces[:, 0] != 0, forces[:, 1] != 0
+        assert not np.any(fore_aft & sideways) and np.all(fore_aft | sideways), odds
+        assert low <= fore_aft.sum() <= high, (odds, fore_aft.sum())
+        assert np.all(np.abs(forces[:, 0]) <= 10) and np.all(np.abs(forces[:, 1]) <= 6)
+    # the paper's even odds draw the axis as before the option existed: this sequence of axes
+    # (x fore-aft, y sideways) was recorded with the code before it, seed 7
+    even = _push_draws("one", pushes=40, fore_aft_prob=0.5)
+    axes = "".join("x" if force[0] != 0 else "y" for force in even)
+    assert axes == "yyxyyxyyyyyyyxxxxyxyxxxxyyyxxyyyxyxxyxyx"
+    for bad in (-0.1, 1.5, "most"):
+        with pytest.raises(ValueError, match=r"pushes.fore_aft_prob must be in \[0, 1\]"):
+            PushConfig(force_x=1.0, fore_aft_prob=bad)
 
 
 def test_random_pushes_on_both_axes_together():

@@ -74,6 +74,11 @@ class PushConfig:
     while a push slows the robot, and make a fall pay more than a slow recovery. It changes the
     reward, never the physics, the observations or an evaluation's metrics.
 
+    ``fore_aft_prob`` (ours; 0.5 = the paper's even odds) is, with ``axes="one"``, the odds that a
+    random push is fore-aft rather than sideways: the fore-aft pushes are the ones that topple a
+    walk, so a training can meet more of them without meeting more pushes in all. At 0.5 the axis
+    is drawn exactly as before it existed (the same generator calls), so no trajectory changes.
+
     ``ramp_steps`` (ours; 0 = off) gives the pushes a curriculum of their own: over the first
     ``ramp_steps`` training samples their forces grow from 0 to full, whatever the
     randomization's ``ramp_steps`` (which grows them otherwise), so that a training can meet
@@ -87,6 +92,7 @@ class PushConfig:
     start: int = 100  # [control steps] step of the first push
     random: bool = True
     axes: str = "one"  # random pushes: "one" axis at a time (the paper's) or "both" together
+    fore_aft_prob: float = 0.5  # with axes "one": the odds of a fore-aft push (the paper's 0.5)
     min_scale: float = 0.0  # random pushes' smallest size, a fraction of force_x / force_y
     recovery_steps: int = 0  # [control steps] imitation pays in full from each push's start
     recovery: str = "imitation"  # what the window pays in full: "imitation" or "all" (+ velocity)
@@ -113,6 +119,8 @@ class PushConfig:
         if not is_integer(self.ramp_steps) or self.ramp_steps < 0:
             raise ValueError(f"pushes.ramp_steps must be an integer >= 0; got {self.ramp_steps!r}")
         flag("pushes.random", self.random)
+        if not (is_number(self.fore_aft_prob) and 0.0 <= self.fore_aft_prob <= 1.0):
+            raise ValueError(f"pushes.fore_aft_prob must be in [0, 1]; got {self.fore_aft_prob!r}")
         if not (is_number(self.min_scale) and 0.0 <= self.min_scale <= 1.0):
             raise ValueError(f"pushes.min_scale must be in [0, 1]; got {self.min_scale!r}")
         if (

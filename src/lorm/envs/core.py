@@ -535,8 +535,12 @@ class LormBatch:
                 fx = np.sign(fx) * (p.min_scale * abs(p.force_x) + (1 - p.min_scale) * abs(fx))
                 fy = np.sign(fy) * (p.min_scale * abs(p.force_y) + (1 - p.min_scale) * abs(fy))
             fx, fy = fx * self.push_strength, fy * self.push_strength  # 1 without a curriculum
-            if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways, even odds
-                if rng.integers(2) == 0:
+            if p.axes == "one" and fx != 0.0 and fy != 0.0:  # fore-aft or sideways
+                if p.fore_aft_prob == 0.5:  # the paper's even odds, drawn as they always were
+                    fore_aft = rng.integers(2) == 0
+                else:
+                    fore_aft = rng.random() < p.fore_aft_prob
+                if fore_aft:
                     fy = 0.0
                 else:
                     fx = 0.0

@@ -92,6 +92,7 @@ class LormEnv(gym.Env):
     | random, axes="one" (default) | each push fore-aft, uniform in ±force_x, or sideways, uniform in ±force_y, even odds (the paper's "up to 10N from forward and back, or up to 6N from the left or right") | N |
     | random, axes="both" | both components drawn at once                                  | N    |
     | random=False | exactly (force_x, force_y) every push                                 | N    |
+    | fore_aft_prob (ours; 0.5 = the paper's) | with axes="one", the odds that a push is fore-aft rather than sideways | probability |
     | min_scale (ours; 0 = off) | random pushes' sizes uniform in [min_scale, 1] × force, either sign: more large pushes than the paper's draw | fraction |
     | recovery_steps (ours; 0 = off) | for that many steps from each push's start the reward counts R_I = 1 (Eq. 19): the legs may leave the reference to recover | control steps |
     | recovery="all" | in that window the velocity reward pays its maximum too (only staying up counts; Eq. 22's penalty stays) | |
