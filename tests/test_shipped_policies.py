@@ -212,6 +212,10 @@ def test_every_example_config_reads():
         assert train6 == train5 and env6 == dataclasses.replace(
             env5, pushes=dataclasses.replace(env5.pushes, **change)
         ), name
+    # run v69: v63's stage 2 with training seeds 1-3, nothing else
+    for seed in (1, 2, 3):
+        env6, train6 = read[examples / "walk-30-push-ramp-early" / f"2-pushes-seed{seed}.toml"]
+        assert env6 == env5 and train6 == dataclasses.replace(train5, seed=seed), seed
     # run v66 (examples/walk-30-recovery/): v63's stage 1 with stage 2's recovery windows
     window = {"recovery_steps": env5.pushes.recovery_steps, "recovery": env5.pushes.recovery}
     (env7, _), _ = pushes_changed("walk-30-recovery", *v63, **window)
