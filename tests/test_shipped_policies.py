@@ -207,6 +207,7 @@ def test_every_example_config_reads():
     for name, change in (
         ("2-pushes-12n", {"force_x": 12.0}),
         ("2-pushes-often", {"interval": 100}),
+        ("2-pushes-sideways", {"force_y": 6.0, "fore_aft_prob": 0.75}),  # run v70
     ):
         env6, train6 = read[examples / "walk-30-push-ramp-early" / f"{name}.toml"]
         assert train6 == train5 and env6 == dataclasses.replace(

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs v55-v69 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
+# Runs v55-v70 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
 # stages (1-base: from scratch, 4.25M samples; then one stage 2, 1M samples but v60's 2M), then the
 # selection of stage 2's checkpoints in the speed loop (not counted as training):
 #   examples/walk-30/run.sh [STAGE2 [OUT]]
@@ -13,7 +13,8 @@
 #   examples/walk-30-push-ramp-early/run.sh [2-pushes [OUT]]
 #             run v63: v61 with the pushes at full size from 1.5M samples; 2-pushes-12n:
 #             run v64, its stage 2 with pushes up to 12 N; 2-pushes-often: v65, one every 100 steps;
-#             2-pushes-seed1, -seed2, -seed3: run v69, its stage 2 with training seeds 1-3
+#             2-pushes-seed1, -seed2, -seed3: run v69, its stage 2 with training seeds 1-3;
+#             2-pushes-sideways: run v70, its stage 2 with a quarter of the pushes sideways
 #   examples/walk-30-recovery/run.sh [2-pushes [OUT]]
 #             run v66: v63 with stage 2's recovery windows in stage 1 too
 #   examples/walk-30-push-ramp-earlier/run.sh [2-pushes [OUT]]
