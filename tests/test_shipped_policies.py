@@ -222,6 +222,12 @@ def test_every_example_config_reads():
     (env7, _), _ = pushes_changed("walk-30-recovery", *v63, **window)
     assert env4.pushes.recovery_steps == 0 < env7.pushes.recovery_steps == 40
     # run v67 (examples/walk-30-push-ramp-earlier/): v63 with the pushes full from 0.5M samples
-    pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
+    v67 = pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
+    # run v71 (examples/walk-30-push-ramp-earlier-seed1/): v67's two stages with training seed 1
+    (env8, train8), (env9, train9) = two_stages("walk-30-push-ramp-earlier-seed1")
+    (env10, train10), (env11, train11) = v67
+    init = "runs/walk-30-push-ramp-earlier-seed1/1-base/policy.zip"
+    assert env8 == env10 and train8 == dataclasses.replace(train10, seed=1)
+    assert env9 == env11 and train9 == dataclasses.replace(train11, seed=1, init_from=init)
     # run v68 (examples/walk-30-push-often/): v63 with a push every 100 steps in stage 1
     pushes_changed("walk-30-push-often", *v63, interval=100)
