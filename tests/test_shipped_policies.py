@@ -178,15 +178,17 @@ def test_every_example_config_reads():
         more[1], init_from="runs/walk-30-updates/1-base/policy.zip"
     )
 
-    def pushes_changed(folder: str, stage1, stage2, **pushes):
+    def pushes_changed(folder: str, stage1, stage2, train=None, **pushes):
         """folder's two stages: stage 1 is ``stage1`` (env, train) with ``pushes`` changed, and
-        stage 2 is ``stage2`` started from folder's own stage 1."""
+        stage 2 is ``stage2`` started from folder's own stage 1; ``train`` (a dict) changes
+        both stages' training settings the same way."""
         (env_a, train_a), (env_b, train_b) = two_stages(folder)
-        env, train = stage1
-        assert train_a == train and env_b == stage2[0], folder
+        env, train1 = stage1
+        train = train or {}
+        assert train_a == dataclasses.replace(train1, **train) and env_b == stage2[0], folder
         assert env_a == dataclasses.replace(env, pushes=dataclasses.replace(env.pushes, **pushes))
         init = f"runs/{folder}/1-base/policy.zip"
-        assert train_b == dataclasses.replace(stage2[1], init_from=init), folder
+        assert train_b == dataclasses.replace(stage2[1], init_from=init, **train), folder
         return (env_a, train_a), (env_b, train_b)
 
     # run v61 (examples/walk-30-push-ramp/): v55's stage 1 with the pushes' own ramp, v58's stage 2
@@ -224,10 +226,6 @@ def test_every_example_config_reads():
     # run v67 (examples/walk-30-push-ramp-earlier/): v63 with the pushes full from 0.5M samples
     v67 = pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
     # run v71 (examples/walk-30-push-ramp-earlier-seed1/): v67's two stages with training seed 1
-    (env8, train8), (env9, train9) = two_stages("walk-30-push-ramp-earlier-seed1")
-    (env10, train10), (env11, train11) = v67
-    init = "runs/walk-30-push-ramp-earlier-seed1/1-base/policy.zip"
-    assert env8 == env10 and train8 == dataclasses.replace(train10, seed=1)
-    assert env9 == env11 and train9 == dataclasses.replace(train11, seed=1, init_from=init)
+    pushes_changed("walk-30-push-ramp-earlier-seed1", *v67, train={"seed": 1})
     # run v68 (examples/walk-30-push-often/): v63 with a push every 100 steps in stage 1
     pushes_changed("walk-30-push-often", *v63, interval=100)
