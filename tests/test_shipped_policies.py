@@ -227,5 +227,7 @@ def test_every_example_config_reads():
     v67 = pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
     # run v71 (examples/walk-30-push-ramp-earlier-seed1/): v67's two stages with training seed 1
     pushes_changed("walk-30-push-ramp-earlier-seed1", *v67, train={"seed": 1})
+    # run v73 (examples/walk-30-push-ramp-early-seed1/): v63's two stages with training seed 1
+    pushes_changed("walk-30-push-ramp-early-seed1", *v63, train={"seed": 1})
     # run v68 (examples/walk-30-push-often/): v63 with a push every 100 steps in stage 1
     pushes_changed("walk-30-push-often", *v63, interval=100)
