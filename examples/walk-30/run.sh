@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs v55-v71 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
+# Runs v55-v73 of docs/RESULTS.md: a walk in at most 30 minutes of training on two cores, in two
 # stages (1-base: from scratch, 4.25M samples; then one stage 2, 1M samples but v60's 2M), then the
 # selection of stage 2's checkpoints in the speed loop (not counted as training):
 #   examples/walk-30/run.sh [STAGE2 [OUT]]
@@ -21,6 +21,8 @@
 #             run v67: v63 with the pushes at full size from 0.5M samples
 #   examples/walk-30-push-ramp-earlier-seed1/run.sh [2-pushes [OUT]]
 #             run v71: v67 with training seed 1 in both stages
+#   examples/walk-30-push-ramp-early-seed1/run.sh [2-pushes [OUT]]
+#             run v73: v63 with training seed 1 in both stages
 #   examples/walk-30-push-often/run.sh [2-pushes [OUT]]
 #             run v68: v63 with a push every 100 steps in stage 1
 #     OUT     default runs/FOLDER/selected-STAGE2.zip
