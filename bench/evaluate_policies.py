@@ -21,8 +21,8 @@ from pathlib import Path
 from lorm.evaluation.engine import evaluate_engine
 from lorm.evaluation.metrics import aggregate, compute_metrics
 from lorm.evaluation.runner import run_episode
+from lorm.experiments.jobs import condition_config
 from lorm.experiments.registry import ROBUSTNESS_CONDITIONS
-from lorm.experiments.runner import condition_config
 from lorm.policies import shipped_policies
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

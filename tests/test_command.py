@@ -585,8 +585,8 @@ def test_experiment_conditions_evaluate_a_commanded_policy_on_their_own_ground()
     """The robustness conditions (experiments, bench/evaluate_policies.py) start from the one
     evaluation rule: a held command, no randomization, the condition's terrain and pushes."""
     from lorm.envs.config import PushConfig
+    from lorm.experiments.jobs import condition_config
     from lorm.experiments.registry import ROBUSTNESS_CONDITIONS
-    from lorm.experiments.runner import condition_config
     from lorm.terrain import TerrainConfig as Terrain
 
     trained = _cmd(

@@ -12,8 +12,8 @@ import pytest
 from lorm.cli import main
 from lorm.envs.config import LormConfig
 from lorm.experiments import EXPERIMENTS, Experiment, Variant, run_experiment
+from lorm.experiments.jobs import condition_config, slug, variant_config
 from lorm.experiments.registry import Condition
-from lorm.experiments.runner import condition_config, slug, variant_config
 from lorm.run_folder import PROGRESS_FIELDS, read_progress
 
 TINY_TRAIN = {"num_envs": 8, "n_steps": 128, "batch_size": 512, "checkpoint_every": 1024}
@@ -195,7 +195,7 @@ def test_seeds_give_mean_std_per_seed_values_and_compute(tiny_experiment, tmp_pa
 def test_the_evaluation_cache_needs_the_same_policy_and_condition_settings(
     tiny_experiment, tmp_path, monkeypatch
 ):
-    from lorm.experiments.runner import evaluate_run
+    from lorm.experiments.jobs import evaluate_run
 
     kw = dict(seeds=[0], eval_seeds=[1], eval_steps=20, train_overrides=TINY_TRAIN, quiet=True)
     run_experiment("tiny", tmp_path, log=lambda _: None, **kw)

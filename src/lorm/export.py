@@ -55,13 +55,17 @@ from pathlib import Path
 
 import numpy as np
 
-from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
-from lorm.policies import FORMAT_VERSION, Policy, write_policy_files
+from lorm.envs.config import LormConfig, config_from_dict
+from lorm.policies import (
+    Policy,
+    checkpoint_metadata,
+    load_checkpoint_policy,
+    write_policy_files,
+)
 from lorm.run_folder import (
     MODEL,
     is_run,
     list_checkpoints,
-    read_obs_norm,
     read_progress,
     read_run_config,
 )
@@ -70,35 +74,6 @@ from lorm.utils import file_sha256
 SELECTION_RULES = ("latest", "speed", "tracking", "command-tracking", "walk-conditions")
 DEFAULT_SELECTION_SEEDS = (100, 101, 102)
 SELECTION_COMMANDS = ((0.1, 0.0, 0.0), (0.3, 0.0, 0.0), (0.5, 0.0, 0.0), (0.2, 0.0, 0.3))
-
-
-def checkpoint_metadata(checkpoint: Path, run_config: dict, steps: int) -> dict:
-    """The policy metadata of a checkpoint before provenance: env, obs norm and train settings."""
-    norm = read_obs_norm(checkpoint)
-    env_cfg = config_from_dict(run_config["env"])
-    from lorm.envs.core import ACT_DIM, observation_size
-
-    return {
-        "format_version": FORMAT_VERSION,
-        "obs_dim": observation_size(env_cfg),
-        "act_dim": ACT_DIM,
-        "env_config": config_to_dict(env_cfg),
-        "obs_norm": norm,
-        "train": {"steps": steps, **run_config.get("train", {})},
-    }
-
-
-def load_checkpoint_policy(checkpoint: Path | str) -> Policy:
-    """A checkpoint folder ``RUN/checkpoints/<steps>`` as a :class:`Policy`."""
-    from stable_baselines3 import PPO
-
-    checkpoint = Path(checkpoint)
-    run_dir = checkpoint.parent.parent
-    meta = checkpoint_metadata(checkpoint, read_run_config(run_dir), int(checkpoint.name))
-    model = PPO.load(checkpoint / MODEL, device="cpu")
-    policy = Policy(checkpoint / MODEL, model, meta)
-    policy.name = f"{run_dir.name}@{int(checkpoint.name)}"
-    return policy
 
 
 def git_state() -> dict:

@@ -18,7 +18,7 @@ import numpy as np
 
 from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
 from lorm.envs.core import ACT_DIM, observation_size
-from lorm.run_folder import MODEL, POLICY, is_checkpoint, read_obs_norm
+from lorm.run_folder import MODEL, POLICY, is_checkpoint, read_obs_norm, read_run_config
 from lorm.speed_loop import loop_from_metadata
 from lorm.utils import atomic_write_text
 
@@ -118,6 +118,33 @@ def resolve_policy_path(name_or_path: str | Path) -> Path:
     )
 
 
+def checkpoint_metadata(checkpoint: Path, run_config: dict, steps: int) -> dict:
+    """The policy metadata of a checkpoint before provenance: env, obs norm and train settings."""
+    norm = read_obs_norm(checkpoint)
+    env_cfg = config_from_dict(run_config["env"])
+    return {
+        "format_version": FORMAT_VERSION,
+        "obs_dim": observation_size(env_cfg),
+        "act_dim": ACT_DIM,
+        "env_config": config_to_dict(env_cfg),
+        "obs_norm": norm,
+        "train": {"steps": steps, **run_config.get("train", {})},
+    }
+
+
+def load_checkpoint_policy(checkpoint: Path | str) -> Policy:
+    """A checkpoint folder ``RUN/checkpoints/<steps>`` as a :class:`Policy`."""
+    from stable_baselines3 import PPO
+
+    checkpoint = Path(checkpoint)
+    run_dir = checkpoint.parent.parent
+    meta = checkpoint_metadata(checkpoint, read_run_config(run_dir), int(checkpoint.name))
+    model = PPO.load(checkpoint / MODEL, device="cpu")
+    policy = Policy(checkpoint / MODEL, model, meta)
+    policy.name = f"{run_dir.name}@{int(checkpoint.name)}"
+    return policy
+
+
 def load_policy(name_or_path: str | Path) -> Policy | ControllerPolicy:
     """Load a policy by path (``.zip``, a run folder holding ``policy.zip``, or a checkpoint folder
     ``RUN/checkpoints/<steps>``) or shipped name; an ``.onnx`` file written by ``lorm export``
@@ -134,8 +161,6 @@ def load_policy(name_or_path: str | Path) -> Policy | ControllerPolicy:
 
     path = resolve_policy_path(name_or_path)
     if path.is_dir():
-        from lorm.export import load_checkpoint_policy
-
         return load_checkpoint_policy(path)
     meta_path = path.with_suffix(".json")
     if not meta_path.exists():

@@ -4,7 +4,7 @@ A task trains its run (resumed from the checkpoints the driver sends, or from sc
 evaluates it in a temporary folder on whichever node Ray picks, and returns the whole run folder
 as one archive, which the driver writes into the experiment's folder: the nodes need no shared
 file system, and the folders and tables are the local backend's. Each task asks Ray for the cores
-its training uses (:attr:`lorm.experiments.runner.RunJob.cpus`), so a node runs as many runs at
+its training uses (:attr:`lorm.experiments.jobs.RunJob.cpus`), so a node runs as many runs at
 once as it has room for.
 
 Training is deterministic for a given config and seed, so a run gives the same policy and the
@@ -33,7 +33,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import lorm
-from lorm.experiments.runner import RunJob, execute_job
+from lorm.experiments.jobs import RunJob, execute_job
 
 PACKAGE_DIR = Path(lorm.__file__).resolve().parent
 _SKIPPED = (".lock", ".tmp-")  # the run lock and files being written are not sent
@@ -82,7 +82,7 @@ def unpack(archive: bytes, folder: Path) -> None:
 
 
 def run_task(job: RunJob, archive: bytes | None) -> tuple[str, bytes]:
-    """The Ray task: do the job (:func:`lorm.experiments.runner.execute_job`) in a temporary
+    """The Ray task: do the job (:func:`lorm.experiments.jobs.execute_job`) in a temporary
     copy of its run folder; return (this node's :func:`code_digest`, the folder packed)."""
     with tempfile.TemporaryDirectory(prefix="lorm-run-") as tmp:
         run_dir = Path(tmp) / "run"

@@ -28,42 +28,33 @@ folders and the same tables.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
-import re
 import shutil
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
-from lorm.experiments.registry import (
-    EXPERIMENTS,
-    TRAINING_DEFAULTS,
-    Condition,
-    Experiment,
-    Variant,
+from lorm.envs.config import LormConfig, config_to_dict
+from lorm.experiments.jobs import (
+    RunJob,
+    cached_evaluation,
+    evaluate_run,
+    execute_job,
+    finished_steps,
+    jsonable,
 )
+from lorm.experiments.registry import EXPERIMENTS, Experiment
 from lorm.run_folder import (
     CONFIG,
     EVAL_CACHE,
-    POLICY_META,
     TEMP_CHECKPOINTS,
-    has_latest,
-    latest_checkpoint,
-    policy_path,
     read_progress,
     read_run_config,
 )
 from lorm.utils import atomic_write_text, environment_versions
-
-if TYPE_CHECKING:
-    from lorm.training.presets import TrainConfig
 
 EVAL_SEEDS = (10, 11, 12)
 EVAL_STEPS = 1440
@@ -74,148 +65,6 @@ def get_experiment(name: str) -> Experiment:
     if name not in EXPERIMENTS:
         raise ValueError(f"unknown experiment {name!r}; valid choices: {', '.join(EXPERIMENTS)}")
     return EXPERIMENTS[name]
-
-
-def slug(label: str) -> str:
-    """A folder name for a variant label."""
-    return re.sub(r"[^A-Za-z0-9.=+-]+", "_", label).strip("_")
-
-
-def variant_config(exp: Experiment, variant: Variant) -> LormConfig:
-    return dataclasses.replace(LormConfig(), **{**TRAINING_DEFAULTS, **exp.base, **variant.env})
-
-
-def condition_config(trained: LormConfig, condition: Condition) -> LormConfig:
-    """Evaluation config: the policy's default evaluation config
-    (:func:`lorm.evaluation.runner.evaluation_config`: no training noise, pushes or randomization,
-    a held command for task command) with the condition's overrides."""
-    from lorm.evaluation.runner import evaluation_config
-
-    return evaluation_config(trained, **condition.env)
-
-
-def _jsonable(obj):
-    return json.loads(json.dumps(obj, default=str))
-
-
-def policy_identity(policy_zip: Path) -> dict:
-    """What identifies a trained policy: its training steps and the SHA-256 of its two files (the
-    weights, and the metadata that holds the observation normalisation and the env config)."""
-    meta_path = policy_zip.with_suffix(".json")
-    digest = hashlib.sha256(policy_zip.read_bytes())
-    digest.update(meta_path.read_bytes())
-    meta = json.loads(meta_path.read_text())
-    return {"steps": meta.get("train", {}).get("steps"), "sha256": digest.hexdigest()}
-
-
-def evaluation_key(
-    run_dir: Path, exp: Experiment, eval_seeds: Sequence[int], eval_steps: int
-) -> dict:
-    """The evaluation cache key of a run: the policy (:func:`policy_identity`), the evaluation
-    seeds and steps, and every condition's label with its complete env config. A cached evaluation
-    is reused only when all of it is equal, so a retrained policy or a changed condition setting
-    is evaluated again even under the same labels."""
-    trained = config_from_dict(json.loads((run_dir / POLICY_META).read_text())["env_config"])
-    conditions = [
-        {"label": c.label, "env": _jsonable(config_to_dict(condition_config(trained, c)))}
-        for c in exp.conditions
-    ]
-    return {
-        "policy": policy_identity(policy_path(run_dir)),
-        "seeds": list(eval_seeds),
-        "steps": eval_steps,
-        "conditions": conditions,
-    }
-
-
-def cached_evaluation(
-    run_dir: Path, exp: Experiment, eval_seeds: Sequence[int], eval_steps: int
-) -> dict | None:
-    """The run's eval.json if it holds this evaluation (:func:`evaluation_key`), else None."""
-    cache = run_dir / EVAL_CACHE
-    if not cache.exists() or not policy_path(run_dir).exists():
-        return None
-    try:
-        saved = json.loads(cache.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    return (
-        saved if saved.get("key") == evaluation_key(run_dir, exp, eval_seeds, eval_steps) else None
-    )
-
-
-def evaluate_run(
-    run_dir: Path,
-    exp: Experiment,
-    eval_seeds: Sequence[int],
-    eval_steps: int,
-) -> dict:
-    """Metrics of every evaluation episode of the run's final policy, cached in eval.json (with
-    the evaluation's wall-clock ``wall_s``)."""
-    from lorm.evaluation.metrics import compute_metrics
-    from lorm.evaluation.runner import run_episode
-    from lorm.policies import load_policy
-
-    saved = cached_evaluation(run_dir, exp, eval_seeds, eval_steps)
-    if saved is not None:
-        return saved
-    start = time.perf_counter()
-    key = evaluation_key(run_dir, exp, eval_seeds, eval_steps)
-    policy = load_policy(policy_path(run_dir))
-    episodes: dict[str, list[dict]] = {}
-    for condition in exp.conditions:
-        cfg = condition_config(policy.env_config, condition)
-        episodes[condition.label] = [
-            compute_metrics(run_episode(policy, cfg, steps=eval_steps, seed=s)[0])
-            for s in eval_seeds
-        ]
-    result = {"key": key, "episodes": episodes, "wall_s": round(time.perf_counter() - start, 3)}
-    atomic_write_text(run_dir / EVAL_CACHE, json.dumps(result, indent=1, default=str))
-    return _jsonable(result)
-
-
-@dataclass(frozen=True)
-class RunJob:
-    """One (variant, seed) training run of an experiment and its evaluation: all that a worker
-    needs to do it (:func:`execute_job`), picklable."""
-
-    experiment: Experiment
-    variant: Variant
-    seed: int
-    train: TrainConfig
-    eval_seeds: tuple[int, ...]
-    eval_steps: int
-    quiet: bool = True
-
-    @property
-    def env(self) -> LormConfig:
-        return variant_config(self.experiment, self.variant)
-
-    @property
-    def folder(self) -> str:
-        """The run folder relative to the experiment's folder."""
-        return f"{slug(self.variant.label)}/seed{self.seed}"
-
-    @property
-    def cpus(self) -> int:
-        """CPU cores the training uses: its MuJoCo threads, or its torch threads if more."""
-        return max(self.train.nthread, self.train.torch_threads, self.train.update_threads)
-
-
-def execute_job(job: RunJob, run_dir: Path) -> dict:
-    """Train the job's run in ``run_dir`` (resumed from its last checkpoint, or from scratch)
-    unless it is finished, then evaluate it (:func:`evaluate_run`, cached)."""
-    from lorm.training import train
-
-    finished, checkpoint_steps = finished_steps(run_dir, job.train.total_steps)
-    if not finished:
-        resume = checkpoint_steps is not None
-        train(
-            job.env, job.train, run_dir, resume=resume, quiet=job.quiet,
-            command=["lorm", "experiment", "run", job.experiment.name],
-            clean=not resume,  # a run killed before its first checkpoint starts over
-        )  # fmt: skip
-    return evaluate_run(run_dir, job.experiment, job.eval_seeds, job.eval_steps)
 
 
 def _finite(value) -> float | None:
@@ -432,18 +281,9 @@ def plot_curves(exp: Experiment, curves: dict[str, list[list[dict]]], out: Path)
     return out
 
 
-def finished_steps(run_dir: Path, total_steps: int) -> tuple[bool, int | None]:
-    """(whether the run reached ``total_steps`` and exported its policy, its latest checkpoint's
-    steps or None when it has none)."""
-    latest = latest_checkpoint(run_dir) if has_latest(run_dir) else None
-    steps = None if latest is None else latest[0]
-    done = steps is not None and steps >= total_steps and policy_path(run_dir).exists()
-    return done, steps
-
-
 def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None:
     """A finished run folder under ``out`` (any experiment) trained with exactly these configs."""
-    wanted = _jsonable({"env": config_to_dict(env_cfg), "train": dataclasses.asdict(train_cfg)})
+    wanted = jsonable({"env": config_to_dict(env_cfg), "train": dataclasses.asdict(train_cfg)})
     for config_path in sorted(out.glob(f"*/*/seed{train_cfg.seed}/{CONFIG}")):
         run = config_path.parent
         try:
