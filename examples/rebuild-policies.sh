@@ -2,11 +2,11 @@
 # Rebuild every shipped policy from its config: train, then export the checkpoint that the policy's
 # selection rule picks on the selection seeds 100-102 (lorm.export); report them on other seeds.
 #   examples/rebuild-policies.sh [NAME ...]      (default: all six; about 2 h 45 min on 2 cores)
-# walk is a chain of fine-tunings (docs/RESULTS.md "Run v54"), each from the export before it:
+# walk is a chain of fine-tunings (docs/guide/walk.md), each from the export before it:
 #   examples/walk-base.toml   stage 1, from scratch             -> runs/walk-base/selected-wc.zip
-#   examples/walk.toml        stage 2 (run v19)                 -> runs/walk/selected-wc.zip
-#   examples/push-walk/       seven steps of growing pushes (v50) -> runs/push-walk/selected-wc.zip
-#   examples/push-walk-side-steps.toml  the side steps (v52), exported with its speed loop
+#   examples/walk.toml        stage 2                           -> runs/walk/selected-wc.zip
+#   examples/push-walk/       stage 3: seven steps of growing pushes -> runs/push-walk/selected-wc.zip
+#   examples/push-walk-side-steps.toml  stage 4: the side steps, exported with its speed loop
 # Runs go to runs/NAME (an existing run is continued with --resume, never overwritten).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,9 +41,9 @@ for name in "${names[@]}"; do
   run="runs/$(basename "$config" .toml)"
   if [ "$name" = walk ]; then  # the chain before the last fine-tuning (each step's init_from)
     train examples/walk-base.toml runs/walk-base
-    lorm export runs/walk-base --out runs/walk-base/selected-wc.zip  # its last: v12's pick
+    lorm export runs/walk-base --out runs/walk-base/selected-wc.zip  # its last checkpoint
     train examples/walk.toml runs/walk
-    lorm export runs/walk --best walk-conditions --out runs/walk/selected-wc.zip  # v19
+    lorm export runs/walk --best walk-conditions --out runs/walk/selected-wc.zip
     examples/push-walk/run.sh  # runs/push-walk/1-back6 ... 7-fore-aft
     lorm export runs/push-walk/7-fore-aft --best walk-conditions --out runs/push-walk/selected-wc.zip
   fi

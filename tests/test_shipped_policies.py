@@ -1,15 +1,27 @@
 """A regression test per shipped policy: its recorded held-out episode (``regression`` in its
-metadata, written by ``lorm export``) must still come out the same.
+metadata, written by ``lorm export``) must still come out the same, every metric the record holds.
 
-Tolerance: forward distance within 1 % + 2 cm, lateral deviation within 2 cm + 5 %, heading
-deviation within 2 deg + 5 %, and the same fall/no-fall. On one machine the episode is
-bit-identical; the tolerance allows other BLAS builds and CPUs, not a changed env.
+The tolerance depends on whether this processor computes as the one that recorded the episode:
+
+| metric | same arithmetic (``SAME_ARITHMETIC``) | another kind of processor (``ACROSS``) |
+|---|---|---|
+| ``fell`` | equal | equal |
+| ``forward_distance_m`` | 1 % + 2 cm | 5 % (measured up to 3.8 %) |
+| ``max_lateral_deviation_m`` | 5 % + 2 cm | 0.40 m (measured up to 0.30 m) |
+| ``max_heading_deviation_deg`` | 5 % + 2 deg | 5.5 deg (measured up to 4.0 deg) |
+
+On one kind of processor the episode is bit-identical (the tight column allows other BLAS builds,
+not a changed env). Across kinds the closed loop amplifies the 1e-12 differences of the
+floating-point paths over the 480 steps; the spread was measured on the same six policies, Intel
+Xeon against AMD EPYC (``MEASURED_SPREAD``), and the tolerance is that spread times
+``MARGIN``, rounded up (to 1 %, 0.05 m, 0.5 deg).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import pytest
 
@@ -17,6 +29,99 @@ from lorm.export import REGRESSION_KEYS, regression_record
 from lorm.policies import load_policy, shipped_policies
 
 SHIPPED = shipped_policies()
+
+XEON = "Intel(R) Xeon(R) Processor (family 6, model 207, stepping 2)"
+EPYC_23 = "AMD EPYC (family 23, model 1, stepping 2)"
+EPYC_25 = "AMD EPYC (family 25, model 1, stepping 1)"
+
+# Processors measured to run the regression episodes bit for bit alike (2026-12-23, on EPYC_25:
+# the five records made on EPYC_23 came out to the last digit of every metric).
+SAME_ARITHMETIC = (frozenset({EPYC_23, EPYC_25}),)
+
+# The largest difference of one policy's regression metrics between two kinds of processor, over
+# the six shipped policies, Intel Xeon (XEON) against AMD EPYC (EPYC_23 / EPYC_25): the five older
+# policies' records before and after their re-recording on EPYC_23 (git show 53b18ad^ and 53b18ad,
+# src/lorm/data/policies/*.json), and walk's XEON record against its episode on EPYC_25
+# (2026-12-23: 4.611 m against 4.531 m). Per policy (Xeon -> EPYC):
+#   forward distance [m]: fast-plain 11.677 -> 11.673, track-0.156 2.295 -> 2.359,
+#     track-0.313 4.801 -> 4.759, track-push 4.796 -> 4.978 (3.8 %, the largest), track-slopes
+#     4.678 -> 4.685, walk 4.531 -> 4.611 (1.8 %); relative to the smaller of the two.
+#   max lateral deviation [m]: 1.285 -> 0.983 (0.302, the largest), 0.156 -> 0.278,
+#     1.036 -> 0.880, 0.590 -> 0.508, 0.407 -> 0.244, 0.384 -> 0.402; absolute (a drift, not
+#     proportional to anything: 0.12 m on 0.16 m for track-0.156, 0.02 m on 0.38 m for walk).
+#   max heading deviation [deg]: 16.04 -> 16.04, 14.49 -> 15.26, 18.99 -> 21.47,
+#     21.66 -> 21.80, 19.15 -> 15.15 (4.0, the largest), 15.08 -> 14.77; absolute.
+MEASURED_SPREAD = {
+    "forward_distance_m": ("rel", (4.978 - 4.796) / 4.796),  # 0.038
+    "max_lateral_deviation_m": ("abs", 1.285 - 0.983),  # 0.302 m
+    "max_heading_deviation_deg": ("abs", 19.150 - 15.149),  # 4.00 deg
+}
+MARGIN = 1.3  # one sample of processor pairs: room for a third kind, not for a regression
+ACROSS = {  # the spread times MARGIN, rounded up: 0.049 -> 5 %, 0.393 -> 0.40 m, 5.2 -> 5.5 deg
+    "forward_distance_m": {"rel": 0.05, "abs": 0.0},
+    "max_lateral_deviation_m": {"rel": 0.0, "abs": 0.40},
+    "max_heading_deviation_deg": {"rel": 0.0, "abs": 5.5},
+}
+SAME = {  # the processor that recorded the episode (or one of its arithmetic)
+    "forward_distance_m": {"rel": 0.01, "abs": 0.02},
+    "max_lateral_deviation_m": {"rel": 0.05, "abs": 0.02},
+    "max_heading_deviation_deg": {"rel": 0.05, "abs": 2.0},
+}
+
+
+def same_arithmetic(a: str | None, b: str) -> bool:
+    """Whether processors ``a`` (None: a record that does not name its own) and ``b`` run the
+    regression episode bit for bit alike: the same name, or one group of SAME_ARITHMETIC."""
+    return a == b or any(a in group and b in group for group in SAME_ARITHMETIC)
+
+
+def regression_mismatches(want: dict, got: dict, tolerance: dict) -> list[str]:
+    """Every metric of ``want`` (the record) that ``got`` misses: ``fell`` must be equal, the
+    numbers within ``tolerance[key]`` (``|got - want| <= abs + rel * |want|``); a metric without
+    a tolerance is a mismatch (the test must say how close it has to be)."""
+    wrong = []
+    for key, recorded in want.items():
+        now = got.get(key)
+        if isinstance(recorded, bool) or key == "fell":
+            if now != recorded:
+                wrong.append(f"{key} {now}, recorded {recorded}")
+            continue
+        if key not in tolerance:
+            wrong.append(f"{key}: no tolerance for this metric")
+            continue
+        limit = tolerance[key]["abs"] + tolerance[key]["rel"] * abs(recorded)
+        if now is None or not math.isfinite(now) or abs(now - recorded) > limit:
+            wrong.append(f"{key} {now}, recorded {recorded} (allowed ± {limit:.4g})")
+    return wrong
+
+
+def test_the_tolerance_across_processors_is_the_measured_spread_with_its_margin():
+    for key, (kind, spread) in MEASURED_SPREAD.items():
+        other = "abs" if kind == "rel" else "rel"
+        assert ACROSS[key][other] == 0.0, key
+        assert MARGIN * spread <= ACROSS[key][kind] <= 1.1 * MARGIN * spread, (key, spread)
+    assert set(ACROSS) == set(SAME) == set(REGRESSION_KEYS) - {"fell"}
+
+
+def test_the_regression_check_catches_a_change_beyond_the_tolerance():
+    """The comparison itself, on walk's XEON record: the measured EPYC episode passes across
+    processors, the same episode 6 % shorter, 0.45 m more sideways or fallen does not."""
+    want = {"forward_distance_m": 4.531, "max_lateral_deviation_m": 0.384,
+            "max_heading_deviation_deg": 15.08, "fell": False}  # fmt: skip
+    epyc = {"forward_distance_m": 4.611, "max_lateral_deviation_m": 0.402,
+            "max_heading_deviation_deg": 14.77, "fell": False}  # fmt: skip
+    assert regression_mismatches(want, epyc, ACROSS) == []
+    assert regression_mismatches(want, epyc, SAME) != []  # 1.8 % is beyond the tight 1 % + 2 cm
+    for change in ({"forward_distance_m": 4.531 * 0.94}, {"max_lateral_deviation_m": 0.834},
+                   {"max_heading_deviation_deg": 21.0}, {"fell": True}, {"fell": None},
+                   {"forward_distance_m": math.nan}):  # fmt: skip
+        (wrong,) = regression_mismatches(want, {**epyc, **change}, ACROSS)
+        assert wrong.startswith(next(iter(change))), wrong
+    assert regression_mismatches({**want, "speed": 1.0}, {**epyc, "speed": 1.0}, ACROSS) == [
+        "speed: no tolerance for this metric"
+    ]
+    assert same_arithmetic(EPYC_23, EPYC_25) and same_arithmetic(XEON, XEON)
+    assert not same_arithmetic(XEON, EPYC_25) and not same_arithmetic(None, EPYC_23)
 
 
 def test_every_shipped_policy_has_a_regression_record():
@@ -29,30 +134,21 @@ def test_every_shipped_policy_has_a_regression_record():
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_shipped_policy_reproduces_its_recorded_episode(name):
+    """The episode of the record (seed, steps, terrain, command, speed loop) run again now: every
+    metric it records within the tolerance of this processor (the module's table)."""
     policy = load_policy(name)
     recorded = policy.meta["regression"]
     now = regression_record(policy)
-    assert (now["seed"], now["steps"], now["terrain"]) == (
-        recorded["seed"], recorded["steps"], recorded["terrain"],
-    )  # fmt: skip
-    want, got = recorded["metrics"], now["metrics"]
-    assert got["fell"] == want["fell"], f"{name}: fell {got['fell']}, recorded {want['fell']}"
-    d = want["forward_distance_m"]
-    if recorded.get("cpu") != now["cpu"]:
-        # Another kind of processor (or one not recorded: exports before the record had it): its
-        # floating-point paths differ by 1e-12 and the closed loop amplifies that over the episode.
-        # Measured, AMD EPYC against the processor that recorded the six shipped policies: forward
-        # distance within 4 %, lateral deviation 2-40 % apart. So here: the same fall or not, and
-        # the distance within 10 %.
-        assert got["forward_distance_m"] == pytest.approx(d, rel=0.10, abs=0.05), name
-        return
-    assert got["forward_distance_m"] == pytest.approx(d, rel=0.01, abs=0.02), name
-    assert got["max_lateral_deviation_m"] == pytest.approx(
-        want["max_lateral_deviation_m"], rel=0.05, abs=0.02
-    ), name
-    assert got["max_heading_deviation_deg"] == pytest.approx(
-        want["max_heading_deviation_deg"], rel=0.05, abs=2.0
-    ), name
+    for key in ("seed", "steps", "terrain", "command"):
+        assert now[key] == recorded[key], (name, key, now[key], recorded[key])
+    # records before the loop existed ran none
+    assert now["in_speed_loop"] == recorded.get("in_speed_loop", False), name
+    tolerance = SAME if same_arithmetic(recorded.get("cpu"), now["cpu"]) else ACROSS
+    wrong = regression_mismatches(recorded["metrics"], now["metrics"], tolerance)
+    which = "same arithmetic" if tolerance is SAME else "another processor"
+    assert not wrong, (
+        f"{name} on {now['cpu']} ({which}; recorded on {recorded.get('cpu')}): {wrong}"
+    )
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -115,11 +211,12 @@ def _script_table(table: str) -> dict[str, str]:
 
 
 def test_every_example_config_reads():
-    """Each training config under examples/ (the shipped recipes, the push experiments) reads into
-    valid env and training settings, as `lorm train --config` reads it. The push probe's steps hold
-    the command at 0.3 m/s, run v50's (examples/push-walk/) draw the walk's commands, run v53's
-    (examples/push-walk-earned/) are v50's with recovery windows that pay only imitation, and all
-    three chain each step from the one before (their run.sh) with the same pushes step for step."""
+    """Each training config under examples/ (the shipped chain and the user examples) reads into
+    valid env and training settings, as `lorm train --config` reads it. The seven push steps of
+    `walk`'s third stage (examples/push-walk/) draw the walk's commands, pay the task reward in full
+    in a 40-step window after each push, and chain each step from the one before (their run.sh),
+    starting from stage 2's export; the last stage starts from the push steps' export. (The recipes
+    tried and not shipped are in git, named in docs/notebook/index.md, with their checks.)"""
     from pathlib import Path
 
     from lorm.cli import build_parser, train_configs
@@ -131,103 +228,17 @@ def test_every_example_config_reads():
         args = build_parser().parse_args(["train", "--config", str(config), "--out", "runs/x"])
         read[config] = train_configs(args)
     walk_commands = read[examples / "walk.toml"][0].command
-    pushes = {}
-    folders = (("push-probe", (0.3, 0.0, 0.0), "all"), ("push-walk", None, "all"))
-    folders += (("push-walk-earned", None, "imitation"),)
-    for folder, fixed, recovery in folders:
-        steps = sorted((examples / folder).glob("*.toml"))
-        assert len(steps) == 7
-        before = "runs/walk/selected-wc.zip"  # stage 2's export (examples/rebuild-policies.sh)
-        for config in steps:
-            env_cfg, train_cfg = read[config]
-            assert env_cfg.command.fixed == fixed, config
-            if fixed is None:
-                assert env_cfg.command == walk_commands, config
-            assert env_cfg.pushes.recovery == recovery and env_cfg.pushes.recovery_steps == 40
-            assert train_cfg.init_from == before, config
-            before = f"runs/{folder}/{config.stem}/policy.zip"
-            same = dataclasses.replace(env_cfg.pushes, recovery="all")
-            pushes.setdefault(config.name, []).append((same, train_cfg.total_steps))
-    assert all(len(set(map(repr, same))) == 1 for same in pushes.values())
-    # runs v55-v58 (examples/walk-30/, run.sh): each stage 2 starts from stage 1's run, which is
-    # walk-base.toml stopped at 4.25M samples with every push large, and keeps its commands
-    base_env, base_train = read[examples / "walk-base.toml"]
-    stage1_env, stage1_train = read[examples / "walk-30" / "1-base.toml"]
-    assert stage1_train.total_steps == 4_250_000 < base_train.total_steps
-    assert stage1_env.pushes == dataclasses.replace(base_env.pushes, min_scale=0.6)
-    stage2 = sorted((examples / "walk-30").glob("2-*.toml"))
-    assert len(stage2) == 5
-    for config in stage2:
+    assert read[examples / "walk.toml"][1].init_from == "runs/walk-base/selected-wc.zip"
+    steps = sorted((examples / "push-walk").glob("*.toml"))
+    assert len(steps) == 7
+    before = "runs/walk/selected-wc.zip"  # stage 2's export (examples/rebuild-policies.sh)
+    for config in steps:
         env_cfg, train_cfg = read[config]
-        assert train_cfg.init_from == "runs/walk-30/1-base/policy.zip", config
-        samples = 2_000_000 if config.stem == "2-pushes-2m" else 1_000_000  # run v60: twice v58
-        assert train_cfg.total_steps == samples and env_cfg.randomization.ramp_steps == 0
-        side = {"vy_sigma": walk_commands.vy_sigma, "vy_weight": walk_commands.vy_weight}
-        assert dataclasses.replace(env_cfg.command, **side) == walk_commands, config
-
-    # run v59 (examples/walk-30-updates/): v55's stage 1 and v58's stage 2, both with v58's update
-    def two_stages(folder: str):  # a folder whose run.sh links to walk-30's: its two configs
-        return (read[examples / folder / f] for f in ("1-base.toml", "2-pushes.toml"))
-
-    (env1, train1), (env2, train2) = two_stages("walk-30-updates")
-    more = read[examples / "walk-30" / "2-pushes-more-updates.toml"]
-    assert env1 == stage1_env and env2 == more[0]
-    assert dataclasses.replace(train1, batch_size=1024, n_epochs=5) == stage1_train
-    assert (train1.batch_size, train1.n_epochs) == (more[1].batch_size, more[1].n_epochs)
-    assert train2 == dataclasses.replace(
-        more[1], init_from="runs/walk-30-updates/1-base/policy.zip"
-    )
-
-    def pushes_changed(folder: str, stage1, stage2, train=None, **pushes):
-        """folder's two stages: stage 1 is ``stage1`` (env, train) with ``pushes`` changed, and
-        stage 2 is ``stage2`` started from folder's own stage 1; ``train`` (a dict) changes
-        both stages' training settings the same way."""
-        (env_a, train_a), (env_b, train_b) = two_stages(folder)
-        env, train1 = stage1
-        train = train or {}
-        assert train_a == dataclasses.replace(train1, **train) and env_b == stage2[0], folder
-        assert env_a == dataclasses.replace(env, pushes=dataclasses.replace(env.pushes, **pushes))
-        init = f"runs/{folder}/1-base/policy.zip"
-        assert train_b == dataclasses.replace(stage2[1], init_from=init, **train), folder
-        return (env_a, train_a), (env_b, train_b)
-
-    # run v61 (examples/walk-30-push-ramp/): v55's stage 1 with the pushes' own ramp, v58's stage 2
-    v61 = pushes_changed(
-        "walk-30-push-ramp", (stage1_env, stage1_train), more, ramp_steps=2_500_000
-    )
-    (env1, _), (env2, train2) = v61
-    assert env1.pushes.ramp_steps < env1.randomization.ramp_steps
-    # run v62: v61's stage 2 with three times the zero commands, nothing else
-    env3, train3 = read[examples / "walk-30-push-ramp" / "2-pushes-stops.toml"]
-    assert train3 == train2 and env3 == dataclasses.replace(
-        env2, command=dataclasses.replace(env2.command, zero_prob=0.15)
-    )
-    # run v63 (examples/walk-30-push-ramp-early/): v61's two stages, the pushes full from 1.5M
-    v63 = pushes_changed("walk-30-push-ramp-early", *v61, ramp_steps=1_500_000)
-    (env4, _), (env5, train5) = v63
-    # runs v64 and v65: v63's stage 2 with fore-aft pushes up to 12 N, or one every 100 steps
-    for name, change in (
-        ("2-pushes-12n", {"force_x": 12.0}),
-        ("2-pushes-often", {"interval": 100}),
-        ("2-pushes-sideways", {"force_y": 6.0, "fore_aft_prob": 0.75}),  # run v70
-    ):
-        env6, train6 = read[examples / "walk-30-push-ramp-early" / f"{name}.toml"]
-        assert train6 == train5 and env6 == dataclasses.replace(
-            env5, pushes=dataclasses.replace(env5.pushes, **change)
-        ), name
-    # run v69: v63's stage 2 with training seeds 1-3, nothing else
-    for seed in (1, 2, 3):
-        env6, train6 = read[examples / "walk-30-push-ramp-early" / f"2-pushes-seed{seed}.toml"]
-        assert env6 == env5 and train6 == dataclasses.replace(train5, seed=seed), seed
-    # run v66 (examples/walk-30-recovery/): v63's stage 1 with stage 2's recovery windows
-    window = {"recovery_steps": env5.pushes.recovery_steps, "recovery": env5.pushes.recovery}
-    (env7, _), _ = pushes_changed("walk-30-recovery", *v63, **window)
-    assert env4.pushes.recovery_steps == 0 < env7.pushes.recovery_steps == 40
-    # run v67 (examples/walk-30-push-ramp-earlier/): v63 with the pushes full from 0.5M samples
-    v67 = pushes_changed("walk-30-push-ramp-earlier", *v63, ramp_steps=500_000)
-    # run v71 (examples/walk-30-push-ramp-earlier-seed1/): v67's two stages with training seed 1
-    pushes_changed("walk-30-push-ramp-earlier-seed1", *v67, train={"seed": 1})
-    # run v73 (examples/walk-30-push-ramp-early-seed1/): v63's two stages with training seed 1
-    pushes_changed("walk-30-push-ramp-early-seed1", *v63, train={"seed": 1})
-    # run v68 (examples/walk-30-push-often/): v63 with a push every 100 steps in stage 1
-    pushes_changed("walk-30-push-often", *v63, interval=100)
+        assert env_cfg.command.fixed is None and env_cfg.command == walk_commands, config
+        assert env_cfg.pushes.recovery == "all" and env_cfg.pushes.recovery_steps == 40, config
+        assert train_cfg.init_from == before, config
+        before = f"runs/push-walk/{config.stem}/policy.zip"
+    last_env, last_train = read[examples / "push-walk-side-steps.toml"]
+    assert last_train.init_from == "runs/push-walk/selected-wc.zip"
+    step7_env = read[examples / "push-walk" / "7-fore-aft.toml"][0]
+    assert last_env.pushes == dataclasses.replace(step7_env.pushes, recovery="imitation")

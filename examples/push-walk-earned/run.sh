@@ -1,1 +1,0 @@
-../push-probe/run.sh
