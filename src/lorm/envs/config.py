@@ -29,6 +29,9 @@ from lorm.validate import (
 
 TASKS = ("fast", "track", "command")
 SYMMETRY_MODES = ("none", "reference", "reference+state-action")
+# What the policy observes: "paper", Table 2's 71-D state (with the command for task command);
+# "robot", only what a Darwin-OP measures, with a privileged critic (lorm.envs.robot_obs).
+OBSERVATIONS = ("paper", "robot")
 INIT_MODES = ("rsi", "fsi")
 PUSH_AXES = ("one", "both")
 PUSH_RECOVERY = ("imitation", "all")  # what PushConfig.recovery_steps pays in full
@@ -220,6 +223,7 @@ class CommandConfig:
     vy_range: tuple[float, float] = (-0.1, 0.1)  # [m/s], positive = left
     wz_range: tuple[float, float] = (-0.5, 0.5)  # [rad/s], positive = counter-clockwise
     zero_prob: float = 0.1  # odds that a draw is the zero command
+    still_prob: float = 0.0  # odds that a non-zero draw has v_x = 0 (turn or side step in place)
     lateral_prob: float = 0.3  # odds that a draw has a non-zero v_y
     turn_prob: float = 0.4  # odds that a draw has a non-zero ω_z
     resample_min: int = 100  # [control steps]
@@ -246,7 +250,7 @@ class CommandConfig:
             ("vx_range", "vy_range", "wz_range"), COMMAND_LIMITS, strict=True
         ):
             _range(self, name, lo, hi, "command.")
-        for name in ("zero_prob", "lateral_prob", "turn_prob"):
+        for name in ("zero_prob", "still_prob", "lateral_prob", "turn_prob"):
             value = getattr(self, name)
             if not (is_number(value) and 0.0 <= value <= 1.0):
                 raise ValueError(f"command.{name} must be in [0, 1]; got {value!r}")
@@ -340,6 +344,11 @@ class RandomizationConfig:
     frictionloss_scale: tuple[float, float] = (1.0, 1.0)  # × each joint's friction loss
     obs_noise: float = 0.0  # × OBS_NOISE_STD, Gaussian noise on the observed robot state
     latency_max: float = 0.0  # [control steps] the new targets apply after U(0, this) of a step
+    latency_min: float = 0.0  # [control steps] ... after U(latency_min, latency_max) (action latency)
+    # Robot observation only (LormConfig.observation "robot", lorm.envs.robot_obs), per episode:
+    obs_latency: tuple[float, float] = (0.0, 0.0)  # [control steps] the readings' age, U(lo, hi)
+    joint_offset: float = 0.0  # [rad] each encoder reads its joint + U(-this, this)
+    imu_tilt: tuple[float, float] = (0.0, 0.0)  # [rad] IMU mounting tilt U(lo, hi), random axis
     terrains: tuple[TerrainConfig, ...] = ()
     terrain_weights: tuple[float, ...] = ()  # relative odds of each terrain, () = equal odds
     ramp_steps: int = 0  # [training samples] curriculum length, 0 = full strength from the start
@@ -359,6 +368,17 @@ class RandomizationConfig:
         if not (is_number(self.latency_max) and 0.0 <= self.latency_max <= 1.0):
             raise ValueError(
                 f"randomization.latency_max must be in [0, 1] control steps; got {self.latency_max!r}"
+            )
+        if not (is_number(self.latency_min) and 0.0 <= self.latency_min <= self.latency_max):
+            raise ValueError(
+                "randomization.latency_min must be in [0, latency_max] control steps; got "
+                f"{self.latency_min!r}"
+            )
+        _range(self, "obs_latency", 0.0, 1.0, "randomization.")
+        _range(self, "imu_tilt", 0.0, 0.2, "randomization.")
+        if not (is_number(self.joint_offset) and 0.0 <= self.joint_offset <= 0.2):
+            raise ValueError(
+                f"randomization.joint_offset must be in [0, 0.2] rad; got {self.joint_offset!r}"
             )
         if not isinstance(self.terrains, tuple | list):
             raise ValueError(
@@ -397,6 +417,7 @@ class LormConfig:
     """Every option of ``lorm/DarwinOP-v0``."""
 
     task: str = "fast"  # "fast" (Eq. 20), "track" (Eq. 21) or "command" (ours, CommandConfig)
+    observation: str = "paper"  # "paper" (Table 2) or "robot" (what the robot measures; command)
     target_speed: float = 0.313  # [m/s] v_t of Eq. 21b, task "track" only
     l_max: float = 0.02  # [m] L_max of Eq. 20, ceiling of the forward step reward
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
@@ -443,6 +464,15 @@ class LormConfig:
                 raise ValueError(f"{name} must be {low} and <= {at_most:g}; got {value!r}")
 
         choice("task", self.task, TASKS)
+        choice("observation", self.observation, OBSERVATIONS)
+        if self.observation == "robot" and self.task != "command":
+            raise ValueError(
+                f"observation 'robot' needs task command; got task {self.task!r}"
+            )
+        if self.observation == "robot" and self.command.observe_velocity:
+            raise ValueError(
+                "observation 'robot' cannot observe the true velocity (command.observe_velocity)"
+            )
         choice("init", self.init, INIT_MODES)
         choice("symmetry", self.symmetry, SYMMETRY_MODES)
         choice("mirror", self.mirror, MIRROR_MODES)

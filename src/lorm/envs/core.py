@@ -13,9 +13,11 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from lorm.envs.config import OBS_NOISE_STD, LormConfig
+from lorm.envs.config import OBS_NOISE_STD, LormConfig, replace_config
 from lorm.envs.randomization import DomainRandomizer
+from lorm.envs.robot_obs import RobotSensing, robot_structure
 from lorm.reference.motion import ReferenceMotion, load_reference
+from lorm.sensors import actor_observation
 from lorm.residual import apply_residual, residual_delta
 from lorm.rewards import RewardTerms, command_velocity_terms, compute_rewards
 from lorm.robot.constants import (
@@ -66,7 +68,10 @@ OBSERVATION_STRUCTURE: dict[str, slice] = {
 
 def observation_structure(config: LormConfig) -> dict[str, slice]:
     """Name -> slice of a config's observation: OBSERVATION_STRUCTURE, then for task "command"
-    the command and, with ``command.observe_velocity``, the cycle-mean velocity."""
+    the command and, with ``command.observe_velocity``, the cycle-mean velocity; for observation
+    "robot", :func:`lorm.envs.robot_obs.robot_structure` (actor, then critic)."""
+    if config.observation == "robot":
+        return robot_structure(OBS_DIM + COMMAND_DIM)
     out = dict(OBSERVATION_STRUCTURE)
     if config.task == "command":
         out["command"] = slice(OBS_DIM, OBS_DIM + COMMAND_DIM)
@@ -128,6 +133,7 @@ class LormBatch:
         self.reference = reference if reference is not None else load_env_reference(config)
         self.commanded = config.task == "command"
         self.obs_structure = observation_structure(config)
+        self.paper_structure = observation_structure(replace_config(config, observation="paper"))
         self.obs_dim = observation_size(config)
         # Persistent: one MjData per simulation, so the positions and velocities computed at the
         # end of a step (stage=_END_STAGE, needed for the state) are where the next step starts
@@ -168,6 +174,7 @@ class LormBatch:
         self.velocity_noise = np.array([lin, lin, ang]) * rz.obs_noise  # of observe_velocity
         if self.commanded:
             self._init_command_state()
+        self.sensing = RobotSensing(self) if config.observation == "robot" else None
 
     def _ramp(self, ramp: int) -> float:
         """A curriculum's strength in [0, 1] after ``ramp`` training samples (1 outside training)."""
@@ -230,6 +237,8 @@ class LormBatch:
                 cmd = np.zeros(3)
                 if rng.uniform() >= c.zero_prob:
                     cmd[0] = rng.uniform(*c.vx_range)
+                    if c.still_prob and rng.uniform() < c.still_prob:  # drawn only when on
+                        cmd[0] = 0.0
                     if rng.uniform() < c.lateral_prob:
                         cmd[1] = rng.uniform(*c.vy_range)
                     if rng.uniform() < c.turn_prob:
@@ -329,6 +338,8 @@ class LormBatch:
         steps = -1 if self.curriculum_steps is None else self.curriculum_steps
         out["curriculum_steps"] = np.array(steps, dtype=np.int64)
         out["rngs"] = np.array(json.dumps([r.bit_generator.state for r in self.rngs]))
+        if self.sensing is not None:
+            out.update(self.sensing.get_state())
         return out
 
     def set_state(self, state: dict[str, np.ndarray]) -> None:
@@ -363,6 +374,8 @@ class LormBatch:
         self.curriculum_steps = None if steps < 0 else steps
         for rng, saved in zip(self.rngs, rngs, strict=True):
             rng.bit_generator.state = saved
+        if self.sensing is not None:
+            self.sensing.set_state(state)
         # The positions and velocities a step ends with (stage _END_STAGE), where the next starts.
         self.batch.forward(stage=_END_STAGE)
 
@@ -395,6 +408,8 @@ class LormBatch:
             self.terrain_id[ids], self.latency[ids] = self.randomizer.draw(
                 ids, self.rngs, self.strength
             )
+        if self.sensing is not None:
+            self.sensing.draw(ids, self.strength)
         self.steps[ids] = 0
         if self.commanded:
             self.heading_cmd[ids] = 0.0
@@ -417,6 +432,8 @@ class LormBatch:
         self.state[ids] = self._robot_state(ids)
         if self.commanded:
             self._start_history(ids)
+        if self.sensing is not None:
+            self.sensing.reset(ids)
         return self.observe(ids)
 
     # --- observation ------------------------------------------------------------------------
@@ -465,10 +482,23 @@ class LormBatch:
     def observe(self, ids: np.ndarray | slice) -> np.ndarray:
         """71-D observations (74-D with the command of task "command", 77-D with its cycle-mean
         velocity too); with state-action symmetry, phases 9-17 are mirrored (Fig. 6), the command
-        and velocity with them."""
+        and velocity with them. Observation "robot": [actor | critic], lorm.envs.robot_obs."""
+        if self.sensing is not None:
+            rows = np.arange(self.num_envs)[ids]
+            actor = actor_observation(
+                self.sensing.observer.observation(ids), self.ref_obs[rows, self.phase[ids]],
+                self.command[ids], self.mirrored(ids), COMMAND_MIRROR,
+            )  # fmt: skip
+            velocity = np.stack([self.cycle_vx[ids], self.body_vel[ids, 1], self.body_vel[ids, 2]], 1)
+            velocity = np.where(self.mirrored(ids)[:, None], velocity * COMMAND_MIRROR, velocity)
+            critic = np.concatenate([self._paper_obs(ids, noise=False), velocity], axis=1)
+            return np.concatenate([actor, critic], axis=1).astype(np.float32)
+        return self._paper_obs(ids, noise=True)
+
+    def _paper_obs(self, ids: np.ndarray | slice, noise: bool) -> np.ndarray:
         env_state = self.state[ids]
         phase = self.phase[ids]
-        if self.config.randomization.obs_noise > 0:
+        if noise and self.config.randomization.obs_noise > 0:
             rows = np.arange(self.num_envs)[ids]
             noise = np.empty((len(rows), STATE_DIM))
             for j, i in enumerate(rows):  # each simulation's own generator, in place
@@ -479,7 +509,8 @@ class LormBatch:
             if np.any(second):
                 env_state = env_state.copy()
                 env_state[second] = mirror_state(env_state[second], self.config.mirror)
-        out = np.empty((len(phase), self.obs_dim), dtype=np.float32)
+        dim = OBS_DIM + COMMAND_DIM * self.commanded if self.sensing is not None else self.obs_dim
+        out = np.empty((len(phase), dim), dtype=np.float32)
         out[:, :STATE_DIM] = env_state
         if not self.commanded:
             out[:, STATE_DIM:] = self._ref_obs[phase]
@@ -498,7 +529,7 @@ class LormBatch:
         for name, block in blocks.items():  # both reflect as (v_x, -v_y, -ω_z)
             if self.symmetric_policy:
                 block = np.where(second[:, None], block * COMMAND_MIRROR, block)
-            out[:, self.obs_structure[name]] = block
+            out[:, self.paper_structure[name]] = block
         return out
 
     # --- step -------------------------------------------------------------------------------
@@ -506,6 +537,7 @@ class LormBatch:
         """Eq. 18 (:mod:`lorm.residual`): a = â + δa on the 12 controlled joints; the other 8
         follow the reference. (N, 12) actions -> (N, 20) joint targets [rad]."""
         delta = residual_delta(actions, self.phase, self.config.action_scale, self.symmetric_policy)
+        self.last_delta = delta  # the bias the policy asked for (the robot observes its own)
         if noise and self.config.action_noise_std > 0:
             std = self.config.action_noise_std
             noise = np.empty((self.num_envs, ACT_DIM))
@@ -570,6 +602,8 @@ class LormBatch:
                 f"actions contain NaN or inf (simulations {bad.tolist()}); the policy is broken"
             )
         targets = self.joint_targets(actions)
+        if self.sensing is not None:
+            self.sensing.set_action(self.last_delta, self.config.action_scale)
         self._update_pushes()
         push_now = self.push.copy()
         p = self.config.pushes
@@ -651,6 +685,8 @@ class LormBatch:
             x_position=x.copy(), forward_step=forward_step, phase=self.phase.copy(),
             termination=cause, diverged=diverged, push_force=push_now, **extra,
         )  # fmt: skip
+        if self.sensing is not None:  # the readings of the step, with the command held in it
+            self.sensing.after_step(self.command)
         if self.commanded:
             self._update_commands()
         return self.observe(slice(None)), reward, terminated, truncated, info
@@ -666,10 +702,10 @@ class LormBatch:
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):
             if late:
                 applied = np.where((self.latency > a)[:, None], self.prev_targets, targets)
-            self.ctrl[:] = applied
+            self.ctrl[:] = applied if self.sensing is None else applied - self.sensing.joint_offset
             stage = _END_STAGE if b == n else mujoco.mjtStage.mjSTAGE_NONE
             try:
                 self.batch.step(nstep=b - a, stage=stage)
             except mujoco.batch.SimulationError as err:
                 diverged[np.asarray(err.ids, dtype=np.int64)] = True
-        return applied
+        return applied if self.sensing is None else applied - self.sensing.joint_offset

@@ -98,7 +98,7 @@ class DomainRandomizer:
 
             cfg = dataclasses.replace(
                 cfg, **{n: scaled(getattr(cfg, n)) for n in cfg.model_terms},
-                latency_max=strength * cfg.latency_max,
+                latency_max=strength * cfg.latency_max, latency_min=strength * cfg.latency_min,
             )  # fmt: skip
         terrain = np.zeros(len(ids), dtype=np.int64)
         latency = np.zeros(len(ids), dtype=np.int64)
@@ -140,7 +140,8 @@ class DomainRandomizer:
                 f["geom_contype"][i], f["geom_conaffinity"][i] = contype, conaff
                 terrain[j] = k
             if cfg.latency_max > 0:
-                latency[j] = int(rng.integers(int(round(cfg.latency_max * self.substeps)) + 1))
+                low = int(round(cfg.latency_min * self.substeps))  # 0: the draw it always was
+                latency[j] = int(rng.integers(low, int(round(cfg.latency_max * self.substeps)) + 1))
         if mass_changed:
             self.batch.set_const(ids)
         return terrain, latency

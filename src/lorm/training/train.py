@@ -619,13 +619,20 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
                 "not identically to an uninterrupted one"
             )
     else:
+        policy_class, extra_kwargs = "MlpPolicy", {}
+        if env_cfg.observation == "robot":  # the actor sees what the robot measures
+            from lorm.envs.core import observation_structure
+            from lorm.training.asymmetric import AsymmetricActorCriticPolicy
+
+            policy_class = AsymmetricActorCriticPolicy
+            extra_kwargs = {"actor_dim": observation_structure(env_cfg)["actor"].stop}
         model = PPO(
-            "MlpPolicy", venv,
+            policy_class, venv,
             n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
             learning_rate=learning_rate_schedule(cfg), clip_range=cfg.clip_range, gamma=cfg.gamma,
             gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, max_grad_norm=cfg.max_grad_norm,
             policy_kwargs={"net_arch": list(cfg.net_arch), "activation_fn": _activation(cfg.activation),
-                           "log_std_init": cfg.log_std_init},
+                           "log_std_init": cfg.log_std_init, **extra_kwargs},
             tensorboard_log=str(tensorboard_dir(run_dir)), seed=cfg.seed, device="cpu", verbose=0,
         )  # fmt: skip
         if start is not None:
