@@ -27,8 +27,16 @@ import numpy as np
 
 from lorm.residual import apply_residual, residual_delta
 from lorm.robot.constants import CONTROLLED_JOINTS, HALF_PHASES, JOINT_NAMES, NUM_PHASES
+from lorm.robot.state import STATE_LAYOUT
+from lorm.sensors import RobotObserver, actor_observation
 from lorm.speed_loop import SpeedLoop, SpeedLoopConfig, loop_from_metadata
-from lorm.symmetry import ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN, mirror_command
+from lorm.symmetry import (
+    ACTION_MIRROR_PERM,
+    ACTION_MIRROR_SIGN,
+    COMMAND_MIRROR_SIGN,
+    mirror_command,
+    reference_observation_table,
+)
 from lorm.utils import file_sha256
 
 BACKENDS = ("auto", "onnxruntime", "numpy")
@@ -109,7 +117,11 @@ class _OrtNetwork:
 
 
 class _NumpyNetwork:
-    def __init__(self, path: Path, meta: dict):
+    def __init__(self, path: Path | None, meta: dict, arrays: dict | None = None):
+        self.activations = meta["weights"]["activations"]
+        if arrays is not None:  # in memory (Controller.from_policy)
+            self.arrays = arrays
+            return
         npz = path.parent / meta["weights"]["file"]
         if not npz.exists():
             raise FileNotFoundError(f"weights file {npz} of the numpy backend not found")
@@ -117,7 +129,6 @@ class _NumpyNetwork:
             raise ValueError(f"{npz} does not match the sha256 in {path.with_suffix('.json').name}")
         with np.load(npz, allow_pickle=False) as z:
             self.arrays = {k: z[k] for k in z.files}
-        self.activations = meta["weights"]["activations"]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return numpy_forward(self.arrays, self.activations, obs)
@@ -157,9 +168,42 @@ class Controller:
         self.meta = read_metadata(self.path)
         self.backend = _resolve_backend(backend)
         if self.backend == "onnxruntime":
-            self.network = _OrtNetwork(self.path, self.meta, threads)
+            network = _OrtNetwork(self.path, self.meta, threads)
         else:
-            self.network = _NumpyNetwork(self.path, self.meta)
+            network = _NumpyNetwork(self.path, self.meta)
+        self._setup(network, phase, speed_loop)
+
+    @classmethod
+    def from_policy(
+        cls,
+        policy: str | Path,
+        phase: int = 0,
+        speed_loop: SpeedLoopConfig | None | str = FROM_EXPORT,
+    ) -> Controller:
+        """A controller for anything ``lorm eval`` takes: an ``.onnx`` export (no torch needed),
+        or a shipped name, ``.zip`` or run folder, whose actor runs in numpy from its weights
+        (loading it needs torch; the network is the export's, lorm.export_onnx)."""
+        if str(policy).endswith(".onnx"):
+            return cls(policy, phase=phase, speed_loop=speed_loop)
+        import dataclasses
+
+        from lorm.envs.core import LormBatch
+        from lorm.export_onnx import robot_metadata, weight_arrays
+        from lorm.policies import load_policy
+
+        loaded = load_policy(str(policy))
+        arrays, activations = weight_arrays(loaded)
+        sim = LormBatch(dataclasses.replace(loaded.env_config, seed=0), num_envs=1)
+        self = cls.__new__(cls)
+        self.path = Path(loaded.path)
+        self.meta = {**robot_metadata(loaded, sim), "speed_loop": loaded.meta.get("speed_loop"),
+                     "weights": {"activations": activations}}  # fmt: skip
+        self.backend = "numpy"
+        self._setup(_NumpyNetwork(None, self.meta, arrays), phase, speed_loop)
+        return self
+
+    def _setup(self, network, phase: int, speed_loop) -> None:
+        self.network = network
         m = self.meta
         self.obs_dim = m["observation"]["size"]
         self.phase_index = m["observation"]["structure"]["phase"][0]
@@ -186,13 +230,18 @@ class Controller:
             ranges = (env["command"][k] for k in ("vx_range", "vy_range"))
             self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, *ranges,
                                         mirror=env["mirror"])  # fmt: skip
+        self.observation = m["observation"].get("kind", "paper")  # "robot": step_raw
+        self.observer = RobotObserver(1) if self.observation == "robot" else None
         self.reset(phase)
 
     def reset(self, phase: int = 0) -> None:
-        """Start at ``phase`` (0..17): the phase of the reference pose the robot stands in."""
+        """Start at ``phase`` (0..17): the phase of the reference pose the robot stands in. With
+        a robot observation, the next :meth:`step_raw` starts the observer from its readings."""
         if not 0 <= phase < NUM_PHASES:
             raise ValueError(f"phase must be in 0..{NUM_PHASES - 1}; got {phase}")
         self.phase = int(phase)
+        self._started = False
+        self._prev_command = np.zeros(3)
         if self.speed_loop is not None:
             self.speed_loop.reset()
 
@@ -223,14 +272,72 @@ class Controller:
         command = np.asarray(obs, dtype=np.float64)[self.command_slice]
         if self.mirrored():
             command = mirror_command(command)  # the observation holds the mirrored command
+        return self._reference(command)["actions"]
+
+    def _reference(self, command: np.ndarray) -> dict:
+        """The commanded grid's cycle for ``command`` (cached per command): its ``actions``
+        (18, 20) [rad], ``states`` (18, 35) and ``observation`` (18, 36), the reference part of
+        the observation at each phase (mirrored at 9-17 under state-action symmetry)."""
+        command = np.asarray(command, dtype=np.float64).reshape(3)
         key = command.tobytes()
         if key != self._command_key:
             grid = self._load_grid()
             symmetrized = self.meta["reference"]["symmetrized"]
             looked_up = grid.lookup(command[None], symmetrized=symmetrized)
-            self._command_actions = looked_up["actions"][0]
+            states = looked_up["states"][0]
+            self._command_ref = {
+                "actions": looked_up["actions"][0], "states": states,
+                "observation": reference_observation_table(states, self.symmetric, self.meta["mirror"]),
+            }  # fmt: skip
             self._command_key = key
-        return self._command_actions
+        return self._command_ref
+
+    def start_pose(self, command=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """(20,) joint angles [rad] of the reference at the controller's phase for ``command``:
+        the pose a robot stands in before the first step."""
+        if self._cycle is not None:
+            raise ValueError("start_pose needs a commanded policy (task command, grid reference)")
+        return self._reference(command)["states"][self.phase, STATE_LAYOUT["joint_pos"]].copy()
+
+    def step_raw(self, ticks, gyro_raw, accel_raw, command) -> np.ndarray:
+        """One control step of a robot-observation policy from the robot's raw readings: (20,)
+        encoder ticks (JOINT_NAMES order), (3,) gyro and (3,) accelerometer counts in torso axes
+        (lorm.sensors), the (3,) command (v_x, v_y [m/s], ω_z [rad/s]); returns the (20,) joint
+        targets [rad] of the next 32 ms, as the simulation computes them (lorm.envs.robot_obs),
+        and advances the phase. ``last_observation`` and ``last_action`` keep what it fed and got."""
+        if self.observer is None:
+            raise ValueError(
+                f"{self.path.name} observes the paper's state (kind {self.observation!r}), which "
+                "a robot does not measure; step_raw needs a policy with observation 'robot'"
+            )
+        ticks = np.asarray(ticks, dtype=np.int64).reshape(1, -1)
+        gyro = np.asarray(gyro_raw, dtype=np.int64).reshape(1, 3)
+        accel = np.asarray(accel_raw, dtype=np.int64).reshape(1, 3)
+        command = np.asarray(command, dtype=np.float64).reshape(3)
+        if ticks.shape[1] != len(JOINT_NAMES):
+            raise ValueError(
+                f"step_raw needs {len(JOINT_NAMES)} encoder readings; got {ticks.shape[1]}"
+            )
+        if not self._started:
+            self.observer.reset([0], ticks, gyro, accel)
+            self._started = True
+        else:  # the readings after the step that ran under the previous command
+            self.observer.update(ticks, gyro, accel, self._prev_command[None])
+        ref = self._reference(command)
+        obs = actor_observation(
+            self.observer.observation(), ref["observation"][self.phase][None], command[None],
+            np.array([self.mirrored()]), COMMAND_MIRROR_SIGN,
+        )  # fmt: skip
+        action = self.actions(obs)[0]
+        delta = residual_delta(action[None], [self.phase], self.action_scale, self.symmetric)
+        targets = apply_residual(
+            ref["actions"][self.phase][None], delta, self.ctrl_low, self.ctrl_high
+        )
+        self.observer.set_action([0], delta / self.action_scale)
+        self._prev_command = command
+        self.last_observation, self.last_action = obs[0], action
+        self.phase = (self.phase + 1) % NUM_PHASES
+        return targets[0]
 
     def _load_grid(self):
         if self._grid is None:

@@ -121,11 +121,20 @@ def actor_layers(policy: Policy) -> list[tuple[np.ndarray, np.ndarray, str | Non
     return layers
 
 
+def input_size(cfg) -> int:
+    """The graph's input: the whole observation, or for observation "robot" the actor's part
+    alone (the value network's privileged state is not exported; lorm.envs.robot_obs)."""
+    if cfg.observation == "robot":
+        return observation_structure(cfg)["actor"].stop
+    return observation_size(cfg)
+
+
 def _normalisation(policy: Policy, obs_dim: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """(mean, std, clip) of the policy's observation normalisation; identity if it has none."""
+    """(mean, std, clip) of the policy's observation normalisation over its first ``obs_dim``
+    entries; identity if it has none."""
     if policy.mean is None:
         return np.zeros(obs_dim), np.ones(obs_dim), float(np.finfo(np.float32).max)
-    return policy.mean, policy.std, float(policy.clip)
+    return policy.mean[:obs_dim], policy.std[:obs_dim], float(policy.clip)
 
 
 def _actor_module(policy: Policy, obs_dim: int):
@@ -161,7 +170,7 @@ def onnx_bytes(policy: Policy) -> bytes:
     """The policy as one serialized ONNX graph ``obs`` (N, obs_dim) -> ``action`` (N, 12)."""
     import torch
 
-    obs_dim = observation_size(policy.env_config)
+    obs_dim = input_size(policy.env_config)
     module = _actor_module(policy, obs_dim)
     buf = io.BytesIO()
     with warnings.catch_warnings(), torch.no_grad():
@@ -179,7 +188,7 @@ def onnx_bytes(policy: Policy) -> bytes:
 def weight_arrays(policy: Policy) -> tuple[dict[str, np.ndarray], list[str | None]]:
     """The ``.npz`` contents (float64 normalisation, float32 layers) and the activation of each
     layer."""
-    obs_dim = observation_size(policy.env_config)
+    obs_dim = input_size(policy.env_config)
     mean, std, clip = _normalisation(policy, obs_dim)
     space = policy.model.action_space
     arrays = {
@@ -225,6 +234,22 @@ def _max_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
 
 
 # --- the metadata --------------------------------------------------------------------------------
+def sensor_metadata() -> dict:
+    """The sensor model a robot-observation policy was trained with (lorm.sensors)."""
+    from lorm import sensors
+
+    names = (
+        "TICKS_PER_REV", "ENCODER_CENTRE", "RAD_PER_TICK", "IMU_CENTRE", "GYRO_RAD_S_PER_COUNT",
+        "ACCEL_M_S2_PER_COUNT", "GRAVITY_FILTER_GAIN",
+    )  # fmt: skip
+    return {
+        "scales": {n.lower(): getattr(sensors, n) for n in names},
+        "layout": {k: [s.start, s.stop] for k, s in sensors.ROBOT_OBS_LAYOUT.items()},
+        "axes": "torso: x forward, y left, z up; the CM-730 board axes are mapped by the runtime",
+        "note": "Controller.step_raw(ticks, gyro_counts, accel_counts, command) builds the input",
+    }
+
+
 def _reference_metadata(policy: Policy, sim: LormBatch) -> dict:
     """The reference the policy was trained with, as its env builds it."""
     cfg = policy.env_config
@@ -254,16 +279,24 @@ def _reference_metadata(policy: Policy, sim: LormBatch) -> dict:
 def robot_metadata(policy: Policy, sim: LormBatch) -> dict:
     """Everything but the network that a robot runtime needs (see the module docstring)."""
     cfg = policy.env_config
-    obs_dim = observation_size(cfg)
-    structure = {k: [s.start, s.stop] for k, s in observation_structure(cfg).items()}
+    obs_dim = input_size(cfg)
+    structure = {
+        k: [s.start, s.stop] for k, s in observation_structure(cfg).items()
+        if s.stop <= obs_dim and k != "actor"
+    }  # fmt: skip
     perm, sign = STATE_MIRRORS[cfg.mirror]
-    norm = policy.meta["obs_norm"]
+    norm = {
+        k: (v[:obs_dim] if isinstance(v, list) else v) for k, v in policy.meta["obs_norm"].items()
+    }
+    observation = {
+        "kind": cfg.observation, "size": obs_dim, "dtype": "float32", "structure": structure,
+        "state_layout": {k: [s.start, s.stop] for k, s in STATE_LAYOUT.items()},
+        "normalisation": {**norm, "eps": OBS_NORM_EPS, "in_graph": True},
+    }  # fmt: skip
+    if cfg.observation == "robot":
+        observation["sensors"] = sensor_metadata()
     return {
-        "observation": {
-            "size": obs_dim, "dtype": "float32", "structure": structure,
-            "state_layout": {k: [s.start, s.stop] for k, s in STATE_LAYOUT.items()},
-            "normalisation": {**norm, "eps": OBS_NORM_EPS, "in_graph": True},
-        },
+        "observation": observation,
         "action": {"size": ACT_DIM, "dtype": "float32", "range": [-1.0, 1.0]},
         "control_dt_s": CONTROL_DT, "num_phases": NUM_PHASES, "half_phases": HALF_PHASES,
         "action_scale_rad": cfg.action_scale,
@@ -307,15 +340,16 @@ def export_onnx(policy: Policy, out_path: Path | str, check_obs: np.ndarray | No
     check_obs = np.asarray(check_obs, dtype=np.float32)
     if check_obs.ndim != 2 or check_obs.shape[1] != obs_dim or len(check_obs) == 0:
         raise ValueError(f"check observations must be (N, {obs_dim}); got {check_obs.shape}")
+    graph_obs = check_obs[:, : input_size(cfg)]  # the actor's part (all of it but for "robot")
 
     graph = onnx_bytes(policy)
     arrays, activations = weight_arrays(policy)
     expected = np.asarray(policy(check_obs)).reshape(len(check_obs), ACT_DIM)
     session = ort.InferenceSession(graph, providers=["CPUExecutionProvider"])
-    got_ort = session.run([OUTPUT_NAME], {INPUT_NAME: check_obs})[0]
+    got_ort = session.run([OUTPUT_NAME], {INPUT_NAME: graph_obs})[0]
     from lorm.controller import numpy_forward  # the robot's own fallback, checked here too
 
-    got_np = numpy_forward(arrays, activations, check_obs)
+    got_np = numpy_forward(arrays, activations, graph_obs)
     diff_ort, diff_np = _max_abs_diff(got_ort, expected), _max_abs_diff(got_np, expected)
     for backend, diff in (("onnxruntime", diff_ort), ("numpy", diff_np)):
         if not diff <= TOLERANCE:

@@ -222,7 +222,9 @@ class RobotObserver:
         # pulled a little toward the accelerometer's direction each step.
         predicted = self.up - dt * np.cross(w, self.up)
         measured = self._unit(raw_to_accel(accel_raw))
-        self.up = self._unit((1.0 - GRAVITY_FILTER_GAIN) * predicted + GRAVITY_FILTER_GAIN * measured)
+        self.up = self._unit(
+            (1.0 - GRAVITY_FILTER_GAIN) * predicted + GRAVITY_FILTER_GAIN * measured
+        )
         yaw_rate = np.sum(w * self.up, axis=-1)  # the rate about the world's vertical
         command = np.asarray(command, dtype=np.float64)
         self.heading = wrap(self.heading + (yaw_rate - command[:, 2]) * dt)

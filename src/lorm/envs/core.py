@@ -14,10 +14,18 @@ import mujoco.batch
 import numpy as np
 
 from lorm.envs.config import OBS_NOISE_STD, LormConfig, replace_config
+from lorm.envs.observation import (  # noqa: F401  (re-exported: lorm.envs.core is their old home)
+    COMMAND_DIM,
+    OBS_DIM,
+    OBSERVATION_STRUCTURE,
+    VELOCITY_DIM,
+    observation_size,
+    observation_structure,
+    reference_observation_table,
+)
 from lorm.envs.randomization import DomainRandomizer
-from lorm.envs.robot_obs import RobotSensing, robot_structure
+from lorm.envs.robot_obs import RobotSensing
 from lorm.reference.motion import ReferenceMotion, load_reference
-from lorm.sensors import actor_observation
 from lorm.residual import apply_residual, residual_delta
 from lorm.rewards import RewardTerms, command_velocity_terms, compute_rewards
 from lorm.robot.constants import (
@@ -28,56 +36,14 @@ from lorm.robot.constants import (
 )
 from lorm.robot.model import RobotIndex, build_mixed_model, build_model, robot_checksum
 from lorm.robot.state import STATE_DIM, STATE_LAYOUT, robot_state, wrap_angle
+from lorm.sensors import actor_observation
 from lorm.symmetry import COMMAND_MIRROR_SIGN, mirror_state
 from lorm.termination import termination_causes
 from lorm.terrain import Terrain
 
-OBS_DIM = 2 * STATE_DIM + 1  # environment state, reference state, phase (paper "State space")
-COMMAND_DIM = 3  # task "command": (v_x, v_y, ω_z) after the 71-D observation
-VELOCITY_DIM = 3  # command.observe_velocity: the cycle-mean (v̄_x, v̄_y, ω̄_z) after the command
 ACT_DIM = NUM_CONTROLLED
 COMMAND_MIRROR = COMMAND_MIRROR_SIGN  # y -> -y reflection of (v_x, v_y, ω_z)
 _YAW = STATE_LAYOUT["euler"].start + 2
-
-
-def observation_size(config: LormConfig) -> int:
-    """Observation length of a config: 71, plus the command for task "command" (and the
-    cycle-mean velocity with ``command.observe_velocity``)."""
-    return max(s.stop for s in observation_structure(config).values())
-
-
-def reference_observation_table(states: np.ndarray, symmetric: bool, mirror: str) -> np.ndarray:
-    """(..., 18, 35) reference states -> (..., 18, 36) reference-state-and-phase part of the
-    observation at each phase; with state-action symmetry, phases 9-17 are mirrored and fed as
-    phase - 9 (Fig. 6)."""
-    table = np.array(states, dtype=np.float64)
-    phase_obs = np.broadcast_to(np.arange(NUM_PHASES, dtype=np.float64), table.shape[:-1]).copy()
-    if symmetric:
-        table[..., HALF_PHASES:, :] = mirror_state(table[..., HALF_PHASES:, :], mirror)
-        phase_obs[..., HALF_PHASES:] -= HALF_PHASES
-    return np.concatenate([table, phase_obs[..., None]], axis=-1)
-
-
-# name -> slice of the 71-D observation (documented in LormEnv, tested against the real obs).
-OBSERVATION_STRUCTURE: dict[str, slice] = {
-    "env_state": slice(0, STATE_DIM),
-    "reference_state": slice(STATE_DIM, 2 * STATE_DIM),
-    "phase": slice(2 * STATE_DIM, OBS_DIM),
-}
-
-
-def observation_structure(config: LormConfig) -> dict[str, slice]:
-    """Name -> slice of a config's observation: OBSERVATION_STRUCTURE, then for task "command"
-    the command and, with ``command.observe_velocity``, the cycle-mean velocity; for observation
-    "robot", :func:`lorm.envs.robot_obs.robot_structure` (actor, then critic)."""
-    if config.observation == "robot":
-        return robot_structure(OBS_DIM + COMMAND_DIM)
-    out = dict(OBSERVATION_STRUCTURE)
-    if config.task == "command":
-        out["command"] = slice(OBS_DIM, OBS_DIM + COMMAND_DIM)
-        if config.command.observe_velocity:
-            out["velocity"] = slice(OBS_DIM + COMMAND_DIM, OBS_DIM + COMMAND_DIM + VELOCITY_DIM)
-    return out
 
 
 # TERMINATION_CAUSES: lorm.termination (the one rule, also the reference recorder's)
@@ -611,6 +577,8 @@ class LormBatch:
             p.in_window(self.steps, p.recovery_steps) if p.enabled and p.recovery_steps else None
         )
         start_time = self.time.copy()
+        if self.sensing is not None:
+            self.sensing.before_step()
         prev_xy = self.qpos[:, 0:2].copy() if self.commanded else None
         diverged = np.zeros(self.num_envs, dtype=bool)
         applied = self._advance(targets, diverged)

@@ -4,9 +4,14 @@ actor/critic observation built from them.
 
 Per control step and simulation, after the physics step (:meth:`RobotSensing.after_step`):
 
-1. the true values: the 20 joint angles (qpos), the torso's angular velocity in torso axes (the
-   gyro's quantity; the IMU site is aligned with the torso) and the model's ``accel`` sensor at
-   the IMU site (specific force, torso axes);
+1. the true values: the 20 joint angles (qpos) at the end of the step, and the torso's angular
+   velocity and specific force (acceleration minus gravity) in torso axes, each as its mean over
+   the 32 ms step: the rotation between the torso's orientations at the step's start and end over
+   32 ms, and the change of the torso's linear velocity over 32 ms plus g, in the end's torso
+   axes. (A single physics substep's value would alias: the simulated contacts chatter from one
+   4 ms substep to the next — the model's accelerometer reads about 1.6 g up on average at every
+   eighth substep of a robot walking in place, 1 g over all — where a real, low-pass filtered
+   IMU reports the mean. A deviation from a point sensor at the IMU site, declared here.);
 2. calibration, drawn per episode: each encoder reads its joint plus an offset U(-o, o)
    (``randomization.joint_offset``; the servo then also holds its goal minus that offset, as a
    miscalibrated servo does), the IMU is tilted by a rotation of U(imu_tilt) about a random
@@ -33,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lorm.robot.constants import NUM_JOINTS
+from lorm.robot.constants import CONTROL_DT, NUM_JOINTS
 from lorm.sensors import (
     ACCEL_BIAS_MAX,
     ACCEL_NOISE_STD,
@@ -78,6 +83,21 @@ def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
     )
 
 
+def _mean_rate(q0: np.ndarray, q1: np.ndarray, dt: float) -> np.ndarray:
+    """(N, 3) mean angular velocity [rad/s] in body axes that turns orientation q0 into q1 in
+    ``dt``: the rotation vector of conj(q0) ⊗ q1 over dt (its axis is the same in both frames)."""
+    w0, v0 = q0[:, :1], -q0[:, 1:]  # conj(q0)
+    w1, v1 = q1[:, :1], q1[:, 1:]
+    w = w0 * w1 - np.sum(v0 * v1, axis=1, keepdims=True)
+    v = w0 * v1 + w1 * v0 + np.cross(v0, v1)
+    sign = np.where(w < 0, -1.0, 1.0)  # the shorter way round
+    w, v = w * sign, v * sign
+    norm = np.linalg.norm(v, axis=1, keepdims=True)
+    angle = 2.0 * np.arctan2(norm, w)
+    scale = np.where(norm > 1e-12, angle / np.maximum(norm, 1e-12), 2.0)
+    return v * scale / dt
+
+
 def tilt_matrix(axis_angle: float, tilt: float) -> np.ndarray:
     """Rotation by ``tilt`` [rad] about the horizontal axis at ``axis_angle`` [rad] from x."""
     k = np.array([np.cos(axis_angle), np.sin(axis_angle), 0.0])
@@ -100,8 +120,12 @@ class RobotSensing:
         self.obs_delay = np.zeros(n)  # [control steps] in [0, 1]
         self.prev_reading = np.zeros((n, READING_DIM))
         self.observer = RobotObserver(n)
-        self.accel = batch.batch.bind("sensordata")
-        self.accel_slice = batch.index.sensor("accel")
+        # The raw readings the observer got last (what a robot's bus would have delivered).
+        self.last_ticks = np.zeros((n, NUM_JOINTS), dtype=np.int64)
+        self.last_gyro = np.zeros((n, 3), dtype=np.int64)
+        self.last_accel = np.zeros((n, 3), dtype=np.int64)
+        self.start_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self.start_vel = np.zeros((n, 3))
 
     def get_state(self) -> dict[str, np.ndarray]:
         out = {f"sensing.{k}": getattr(self, k).copy() for k in self.STATE}
@@ -141,20 +165,28 @@ class RobotSensing:
                 self.gyro_bias[i] = self.accel_bias[i] = 0.0
 
     # --- readings ----------------------------------------------------------------------------
+    def before_step(self) -> None:
+        """The torso's orientation and linear velocity at the start of a control step."""
+        self.start_quat = self.batch.qpos[:, 3:7].copy()
+        self.start_vel = self.batch.qvel[:, 0:3].copy()
+
     def _reading(self, ids, at_rest: bool = False) -> np.ndarray:
-        """(n, 26) what the sensors of simulations ``ids`` would read now, before latency, noise
-        and quantization: encoder angles (with the offsets), gyro, accelerometer (tilted, biased).
-        ``at_rest``: the accelerometer from gravity alone (at a reset, where MuJoCo has not
-        computed accelerations yet)."""
+        """(n, 26) what the sensors of simulations ``ids`` read at the end of a control step,
+        before latency, noise and quantization: encoder angles (with the offsets), then gyro and
+        accelerometer (tilted, biased), each the mean over the step (module docstring).
+        ``at_rest`` (a reset): the body's angular velocity now, the accelerometer from gravity."""
         b = self.batch
         qpos = b.qpos[ids]
         q = qpos[:, b.index.joint_qpos] + self.joint_offset[ids]
-        gyro = b.qvel[ids, 3:6]
+        rot = _quat_to_matrix(qpos[:, 3:7])  # body -> world
         if at_rest:
-            rot = _quat_to_matrix(qpos[:, 3:7])  # body -> world
+            gyro = b.qvel[ids, 3:6]
             accel = rot[:, 2, :] * GRAVITY  # R^T (0, 0, g): the world's up in body axes × g
         else:
-            accel = self.accel[ids][:, self.accel_slice]
+            dt = CONTROL_DT
+            gyro = _mean_rate(self.start_quat[ids], qpos[:, 3:7], dt)
+            force = (b.qvel[ids, 0:3] - self.start_vel[ids]) / dt + np.array([0.0, 0.0, GRAVITY])
+            accel = np.einsum("nji,nj->ni", rot, force)  # R^T f
         r = self.imu_rot[ids]
         gyro = np.einsum("nij,nj->ni", r, gyro) + self.gyro_bias[ids]
         accel = np.einsum("nij,nj->ni", r, accel) + self.accel_bias[ids]
@@ -164,7 +196,7 @@ class RobotSensing:
         """Noise and quantization: (ticks (n, 20), gyro counts (n, 3), accel counts (n, 3))."""
         rz = self.batch.config.randomization
         noise = rz.obs_noise * self.batch.strength
-        gyro, accel = reading[:, NUM_JOINTS:NUM_JOINTS + 3], reading[:, NUM_JOINTS + 3:]
+        gyro, accel = reading[:, NUM_JOINTS : NUM_JOINTS + 3], reading[:, NUM_JOINTS + 3 :]
         if noise > 0:
             white = np.empty((len(reading), 6))
             for j, i in enumerate(np.arange(self.batch.num_envs)[ids]):
@@ -176,7 +208,9 @@ class RobotSensing:
     def reset(self, ids: np.ndarray) -> None:
         now = self._reading(ids, at_rest=True)
         self.prev_reading[ids] = now
-        self.observer.reset(ids, *self._raw(ids, now))
+        raw = self._raw(ids, now)
+        self.last_ticks[ids], self.last_gyro[ids], self.last_accel[ids] = raw
+        self.observer.reset(ids, *raw)
 
     def after_step(self, command: np.ndarray) -> None:
         """Read every simulation after a control step; ``command``: the one held during it."""
@@ -184,7 +218,9 @@ class RobotSensing:
         f = self.obs_delay[:, None]
         delayed = f * self.prev_reading + (1.0 - f) * now
         self.prev_reading = now
-        self.observer.update(*self._raw(slice(None), delayed), command)
+        raw = self._raw(slice(None), delayed)
+        self.last_ticks, self.last_gyro, self.last_accel = raw
+        self.observer.update(*raw, command)
 
     def set_action(self, delta_body: np.ndarray, action_scale: float) -> None:
         self.observer.set_action(np.arange(self.batch.num_envs), delta_body / action_scale)

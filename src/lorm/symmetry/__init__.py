@@ -18,10 +18,12 @@ import numpy as np
 
 from lorm.robot.constants import (
     CONTROLLED_JOINTS,
+    HALF_PHASES,
     JOINT_INDEX,
     JOINT_MIRROR_PERM,
     JOINT_MIRROR_SIGN,
     JOINT_NAMES,
+    NUM_PHASES,
 )
 from lorm.robot.state import STATE_DIM, STATE_LAYOUT
 
@@ -108,3 +110,15 @@ def mirror_free_joint(qpos7: np.ndarray, qvel6: np.ndarray) -> tuple[np.ndarray,
     p = qpos7 * np.array([1, -1, 1, 1, -1, 1, -1])
     v = qvel6 * np.array([1, -1, 1, -1, 1, -1])
     return p, v
+
+
+def reference_observation_table(states: np.ndarray, symmetric: bool, mirror: str) -> np.ndarray:
+    """(..., 18, 35) reference states -> (..., 18, 36) reference-state-and-phase part of the
+    observation at each phase; with state-action symmetry, phases 9-17 are mirrored and fed as
+    phase - 9 (Fig. 6)."""
+    table = np.array(states, dtype=np.float64)
+    phase_obs = np.broadcast_to(np.arange(NUM_PHASES, dtype=np.float64), table.shape[:-1]).copy()
+    if symmetric:
+        table[..., HALF_PHASES:, :] = mirror_state(table[..., HALF_PHASES:, :], mirror)
+        phase_obs[..., HALF_PHASES:] -= HALF_PHASES
+    return np.concatenate([table, phase_obs[..., None]], axis=-1)

@@ -29,9 +29,7 @@ class AsymmetricMlpExtractor(nn.Module):
     """SB3's ``MlpExtractor`` contract (``latent_dim_pi``, ``latent_dim_vf``, ``forward``,
     ``forward_actor``, ``forward_critic``) with the policy branch on ``features[:, :actor_dim]``."""
 
-    def __init__(
-        self, feature_dim: int, actor_dim: int, net_arch, activation_fn: type[nn.Module]
-    ):
+    def __init__(self, feature_dim: int, actor_dim: int, net_arch, activation_fn: type[nn.Module]):
         super().__init__()
         if isinstance(net_arch, dict):
             pi_layers, vf_layers = list(net_arch.get("pi", [])), list(net_arch.get("vf", []))
