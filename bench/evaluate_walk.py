@@ -33,11 +33,15 @@ from pathlib import Path
 from lorm.envs.core import NUM_PHASES
 from lorm.evaluation.runner import every_start
 from lorm.evaluation.walk_conditions import (
+    ROBOT_CONDITIONS,
     WALK_CONDITIONS,
+    conditions_for,
     evaluate_conditions,
     evaluate_schedule,
     markdown_table,
+    sensor_changes,
     walk_score,
+    with_sensor_changes,
 )
 from lorm.speed_loop import add_arguments as add_speed_loop_arguments
 from lorm.speed_loop import loop_from_args
@@ -47,7 +51,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_args import at_least, policy_option  # noqa: E402
 
 SCHEDULE = "schedule"  # --conditions' name for the commanded schedule (SCHEDULE_NAME)
-CONDITION_NAMES = (*(c.name for c in WALK_CONDITIONS), SCHEDULE)
+CONDITION_NAMES = (*(c.name for c in WALK_CONDITIONS + ROBOT_CONDITIONS), SCHEDULE)
+SENSOR_OPTIONS = (  # (flag, keyword of sensor_changes, unit, most)
+    ("--obs-latency", "obs_latency_ms", "MS", 32.0),
+    ("--action-latency", "action_latency_ms", "MS", 32.0),
+    ("--joint-offsets", "joint_offset_deg", "DEG", 10.0),
+    ("--imu-tilt", "imu_tilt_deg", "DEG", 10.0),
+)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -62,8 +72,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--conditions", nargs="+", metavar="NAME", choices=CONDITION_NAMES,
                     help="run only these rows (default: all); valid: "
                     + ", ".join(repr(n) for n in CONDITION_NAMES))  # fmt: skip
+    for flag, dest, unit, most in SENSOR_OPTIONS:
+        ap.add_argument(flag, dest=dest, type=float, metavar=unit, default=None,
+                        help=f"robot-observation walks: the {flag[2:].replace('-', ' ')} of every row, "
+                        f"0 to {most:g} {unit.lower()}")  # fmt: skip
     add_speed_loop_arguments(ap)
     args = ap.parse_args(argv)
+    for flag, dest, unit, most in SENSOR_OPTIONS:
+        value = getattr(args, dest)
+        if value is not None and not 0.0 <= value <= most:
+            ap.error(f"{flag} {value:g}: must be in [0, {most:g}] {unit.lower()}")
     at_least(ap, args, seeds=0, steps=1)
     if args.plot and args.conditions and SCHEDULE not in args.conditions:
         ap.error(
@@ -88,8 +106,19 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{row['condition']:24s} value {row['value']:.3f} falls {row['falls']} "
               f"{'ok' if row['passed'] else 'MISSED'}", file=sys.stderr)  # fmt: skip
 
-    chosen = args.conditions or CONDITION_NAMES
-    conditions = tuple(c for c in WALK_CONDITIONS if c.name in chosen)
+    own = conditions_for(policy.env_config)
+    chosen = args.conditions or (*(c.name for c in own), SCHEDULE)
+    foreign = [n for n in chosen if n != SCHEDULE and n not in {c.name for c in own}]
+    if foreign:
+        ap.error(f"--conditions {foreign[0]!r}: a row of walks on robot observations; "
+                 f"policy {policy.name} observes {policy.env_config.observation!r}")  # fmt: skip
+    conditions = tuple(c for c in own if c.name in chosen)
+    changes = sensor_changes(**{dest: getattr(args, dest) for _, dest, _, _ in SENSOR_OPTIONS})
+    if changes and policy.env_config.observation != "robot":
+        ap.error(f"{', '.join(f for f, d, _, _ in SENSOR_OPTIONS if getattr(args, d) is not None)}: "
+                 f"sensor latency and calibration apply to walks on robot observations; "
+                 f"policy {policy.name} observes {policy.env_config.observation!r}")  # fmt: skip
+    conditions = with_sensor_changes(conditions, changes)
     results = evaluate_conditions(policy, seeds, args.steps, conditions, log=log,
                                   start_phases=phases, speed_loop=loop)  # fmt: skip
     schedule = None
@@ -103,11 +132,11 @@ def main(argv: list[str] | None = None) -> None:
     if schedule is not None:
         print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(seeds)}; "
               f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip
-    every_row = len(conditions) == len(WALK_CONDITIONS) and schedule is not None
+    every_row = len(conditions) == len(own) and schedule is not None and not changes
     starts = phases or (schedule or results[0])["start_phases"]  # the drawn ones without phases
     print(json.dumps({
         "policy": policy.name, "seeds": list(seeds), "start_phases": list(starts),
-        "every_phase": args.every_phase, "steps": args.steps,
+        "every_phase": args.every_phase, "steps": args.steps, "sensor_changes": changes,
         "speed_loop": None if loop is None else dataclasses.asdict(loop),
         "passed": sum(r["passed"] for r in results), "rows": len(results),
         "score": walk_score(results, schedule) if every_row else None,

@@ -180,6 +180,8 @@ def describe(cfg: LormConfig, steps: int, init_from: dict | None = None) -> str:
     rz = cfg.randomization
     ground = "+".join(t.name for t in rz.terrains) if rz.terrains else cfg.terrain.name
     extras = [f"on {ground}"]
+    if cfg.observation == "robot":
+        extras.insert(0, "seeing only the robot's encoders and IMU (a privileged critic)")
     if rz.model_terms:
         extras.append("randomized " + ", ".join(rz.model_terms))
     if rz.obs_noise:

@@ -44,6 +44,8 @@ mean_body_vx_mps               mean forward velocity in the robot's own heading 
                                torso's step displacements rotated by the heading of each step
 mean_body_vy_mps               the same sideways (positive = left), m/s
 mean_yaw_rate_radps            unwrapped yaw change / duration, rad/s
+net_displacement_m             horizontal distance between the torso's first and last positions, m
+                               (how far a robot asked to stand has drifted)
 =============================  ==================================================================
 
 and their ``target_speed_mps`` is the command's v_x, ``tracking_accuracy``
@@ -84,6 +86,7 @@ COMMAND_METRIC_KEYS: tuple[str, ...] = (
     "mean_body_vx_mps",
     "mean_body_vy_mps",
     "mean_yaw_rate_radps",
+    "net_displacement_m",
 )
 
 # Forward distances at or below this (m) count as "no forward progress": relative deviation is None.
@@ -165,6 +168,7 @@ def _command_metrics(rollout: Rollout) -> dict:
         "mean_body_vx_mps": None if not len(v) else float(mean[0]),
         "mean_body_vy_mps": None if not len(v) else float(mean[1]),
         "mean_yaw_rate_radps": None if not len(v) else float(mean[2]),
+        "net_displacement_m": float(np.hypot(*(rollout.base_pos[-1, :2] - rollout.base_pos[0, :2]))),
     }
 
 

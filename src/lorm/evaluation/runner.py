@@ -54,11 +54,14 @@ def evaluation_config(trained: LormConfig, **changes) -> LormConfig:
     behind ``lorm eval``, ``lorm demo``, the experiments and the export's selection."""
     from lorm.envs.config import RandomizationConfig
 
+    # A walk on robot observations keeps its sensors' noise and biases (a robot's sensors have
+    # them; lorm.sensors), at the size it trained with.
+    noise = trained.randomization.obs_noise if trained.observation == "robot" else 0.0
     base = dataclasses.replace(
         trained,
         action_noise_std=0.0,
         pushes=dataclasses.replace(trained.pushes, force_x=0.0, force_y=0.0),
-        randomization=RandomizationConfig(),
+        randomization=RandomizationConfig(obs_noise=noise),
     )
     if trained.task == "command" and trained.command.random:
         base = dataclasses.replace(

@@ -58,6 +58,35 @@ def _speed_at_least(v: float) -> Callable[[Metrics], tuple[float, bool]]:
     return rule
 
 
+def _vx_within(tol: float) -> Callable[[Metrics], tuple[float, bool]]:
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        errs = [abs(m["mean_body_vx_mps"] - m["command"][0]) for m in ms]
+        return max(errs), max(errs) <= tol
+
+    rule.__doc__ = f"mean forward speed within {tol} m/s of the command in every episode"
+    return rule
+
+
+def _both(first, second) -> Callable[[Metrics], tuple[float, bool]]:
+    """Both rules; the value is the first's."""
+
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        value, ok = first(ms)
+        return value, ok and second(ms)[1]
+
+    rule.__doc__ = f"{first.__doc__}, and {second.__doc__}"
+    return rule
+
+
+def _stays_within(metres: float) -> Callable[[Metrics], tuple[float, bool]]:
+    def rule(ms: Metrics) -> tuple[float, bool]:
+        worst = max(m["net_displacement_m"] for m in ms)
+        return worst, worst < metres
+
+    rule.__doc__ = f"the torso ends less than {metres} m from where it started in every episode"
+    return rule
+
+
 def _no_fall(ms: Metrics) -> tuple[float, bool]:
     """no fall in any episode"""
     falls = sum(bool(m["fell"]) for m in ms)
@@ -78,9 +107,14 @@ class WalkCondition:
         from lorm.evaluation.runner import evaluation_config
 
         cmd = dataclasses.replace(trained.command, fixed=self.command, schedule=())
+        randomization = self.randomization
+        if trained.observation == "robot":  # the sensors stay as noisy as in training
+            randomization = dataclasses.replace(
+                randomization, obs_noise=trained.randomization.obs_noise
+            )
         return evaluation_config(
             trained, command=cmd, terrain=self.terrain, pushes=self.pushes,
-            randomization=self.randomization,
+            randomization=randomization,
         )  # fmt: skip
 
     def judge(self, metrics: Metrics) -> tuple[float, bool]:
@@ -163,6 +197,97 @@ WALK_CONDITIONS: tuple[WalkCondition, ...] = (
 )
 
 
+def _sensors(obs_latency_ms=0.0, action_latency_ms=0.0, joint_offset_deg=0.0, imu_tilt_deg=0.0):
+    """A robot-observation evaluation's latencies and calibration (lorm.envs.robot_obs), each at
+    the given size: latencies in ms (one control step = 32 ms), joint offsets drawn U(±this) per
+    joint and episode, the IMU tilted by this about an axis drawn per episode."""
+    import math
+
+    from lorm.robot.constants import CONTROL_DT
+
+    obs, act = obs_latency_ms / 1000 / CONTROL_DT, action_latency_ms / 1000 / CONTROL_DT
+    tilt = math.radians(imu_tilt_deg)
+    return dict(
+        obs_latency=(obs, obs), latency_min=act, latency_max=act,
+        joint_offset=math.radians(joint_offset_deg), imu_tilt=(tilt, tilt),
+    )  # fmt: skip
+
+
+# The rows a walk on robot observations adds (what a robot owner asks first: late and
+# miscalibrated sensors, standing, backward, turning and stepping in place). The sensor noise of
+# training stays on in every row of such a walk (lorm.evaluation.runner.evaluation_config).
+ROBOT_CONDITIONS: tuple[WalkCondition, ...] = (
+    WalkCondition(
+        "obs latency 32 ms vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.90), ">= 90 %, no fall",
+        randomization=RandomizationConfig(**_sensors(obs_latency_ms=32)),
+    ),
+    WalkCondition(
+        "obs latency 32 ms slope series vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.90),
+        ">= 90 %, no fall", terrain=TerrainConfig("slopes", angle=SLOPE),
+        randomization=RandomizationConfig(**_sensors(obs_latency_ms=32)),
+    ),
+    WalkCondition(
+        "latency 16+16 ms vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.90), ">= 90 %, no fall",
+        randomization=RandomizationConfig(**_sensors(obs_latency_ms=16, action_latency_ms=16)),
+    ),
+    WalkCondition(
+        "offsets 2.9 deg tilt 2 deg vx=0.3", (0.3, 0.0, 0.0), _accuracy(0.90), ">= 90 %, no fall",
+        randomization=RandomizationConfig(**_sensors(joint_offset_deg=2.9, imu_tilt_deg=2.0)),
+    ),
+    WalkCondition("stand", (0.0, 0.0, 0.0), _stays_within(0.1), "moves < 0.1 m, no fall"),
+    WalkCondition("backward vx=-0.1", (-0.1, 0.0, 0.0), _vx_within(0.03), "v_x ±0.03 m/s"),
+    *(
+        WalkCondition(
+            f"turn in place wz={wz:+g}", (0.0, 0.0, wz),
+            _both(_yaw_rate_within(0.2), _vx_within(0.03)), "yaw rate ±20 %, v_x ±0.03 m/s",
+        )
+        for wz in (0.4, -0.4)
+    ),
+    *(
+        WalkCondition(
+            f"side step in place vy={vy:+g}", (0.0, vy, 0.0),
+            _both(_vy_within(0.02), _vx_within(0.03)), "v_y ±0.02 m/s, v_x ±0.03 m/s",
+        )
+        for vy in (0.05, -0.05)
+    ),
+)  # fmt: skip
+
+
+def sensor_changes(
+    obs_latency_ms=None, action_latency_ms=None, joint_offset_deg=None, imu_tilt_deg=None
+) -> dict:
+    """The RandomizationConfig fields of the sensor options that are given (not None): what
+    ``--obs-latency MS``, ``--action-latency MS``, ``--joint-offsets DEG`` and ``--imu-tilt DEG``
+    of ``lorm eval`` and ``bench/evaluate_walk.py`` set in every episode (each drawn per episode by
+    the seed where it is a draw: the offsets per joint, the tilt's axis)."""
+    given = {"obs_latency_ms": obs_latency_ms, "action_latency_ms": action_latency_ms,
+             "joint_offset_deg": joint_offset_deg, "imu_tilt_deg": imu_tilt_deg}  # fmt: skip
+    fields = {"obs_latency_ms": ("obs_latency",), "action_latency_ms": ("latency_min", "latency_max"),
+              "joint_offset_deg": ("joint_offset",), "imu_tilt_deg": ("imu_tilt",)}  # fmt: skip
+    out = {}
+    for name, value in given.items():
+        if value is not None:
+            full = _sensors(**{name: value})
+            out.update({f: full[f] for f in fields[name]})
+    return out
+
+
+def with_sensor_changes(conditions, changes: dict) -> tuple[WalkCondition, ...]:
+    """``conditions`` with ``changes`` (:func:`sensor_changes`) in each row's randomization."""
+    return tuple(
+        dataclasses.replace(c, randomization=dataclasses.replace(c.randomization, **changes))
+        for c in conditions
+    )
+
+
+def conditions_for(config: LormConfig) -> tuple[WalkCondition, ...]:
+    """The rows a commanded walk is judged on: :data:`WALK_CONDITIONS`, and for a walk on robot
+    observations :data:`ROBOT_CONDITIONS` after them."""
+    if config.observation == "robot":
+        return WALK_CONDITIONS + ROBOT_CONDITIONS
+    return WALK_CONDITIONS
+
+
 def _label(policy, speed_loop) -> str:
     """The episodes' policy label: its name, and "+ speed loop" when the loop runs."""
     return policy.name if speed_loop is None else f"{policy.name} + speed loop"
@@ -172,7 +297,7 @@ def evaluate_conditions(
     policy,
     seeds: tuple[int, ...],
     steps: int = 1440,
-    conditions=WALK_CONDITIONS,
+    conditions=None,
     log=None,
     start_phases: tuple[int, ...] | None = None,
     speed_loop=None,
@@ -183,6 +308,8 @@ def evaluate_conditions(
     from lorm.evaluation.metrics import compute_metrics
     from lorm.evaluation.runner import run_episodes
 
+    if conditions is None:
+        conditions = conditions_for(policy.env_config)
     results = []
     for cond in conditions:
         episodes = run_episodes(policy, cond.config(policy.env_config), steps, seeds,
