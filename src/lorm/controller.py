@@ -313,7 +313,7 @@ class Controller:
         ticks = np.asarray(ticks, dtype=np.int64).reshape(1, -1)
         gyro = np.asarray(gyro_raw, dtype=np.int64).reshape(1, 3)
         accel = np.asarray(accel_raw, dtype=np.int64).reshape(1, 3)
-        command = np.asarray(command, dtype=np.float64).reshape(3)
+        command = np.array(command, dtype=np.float64).reshape(3)  # a copy: kept for the next step
         if ticks.shape[1] != len(JOINT_NAMES):
             raise ValueError(
                 f"step_raw needs {len(JOINT_NAMES)} encoder readings; got {ticks.shape[1]}"

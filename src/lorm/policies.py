@@ -98,7 +98,9 @@ class ControllerPolicy:
         self.speed_loop = loop_from_metadata(self.meta)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.controller.actions(obs)
+        # A walk on robot observations exports its actor alone: the env's observation begins
+        # with the actor's part (lorm.envs.robot_obs), the privileged rest is not the network's.
+        return self.controller.actions(np.asarray(obs)[:, : self.controller.obs_dim])
 
 
 def resolve_policy_path(name_or_path: str | Path) -> Path:
