@@ -79,9 +79,10 @@ def _run_side_by_side(policy, controller, steps=150, seed=3):
         worst_t = max(worst_t, float(np.abs(expected - targets).max()))
         worst_o = max(worst_o, float(np.abs(controller.last_observation - obs[0, :98]).max()))
         obs, _, term, trunc, _ = sim.step(action)
+        ran = k + 1
         if term[0] or trunc[0]:
             break
-    assert k >= 20, f"the episode ended after {k} steps: too short to compare"
+    assert ran >= 20, f"the episode ended after {ran} steps: too short to compare"
     return worst_t, worst_o
 
 
