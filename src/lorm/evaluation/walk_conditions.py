@@ -398,13 +398,15 @@ def evaluate_schedule(
 
 def walk_score(results: list[dict], schedule: dict) -> float:
     """The selection score of the issue's rows: the fraction met (every condition and the
-    schedule), plus 0.01 × the mean tracking accuracy over every condition's episodes (a fallen
-    episode counts 0, accuracies clipped to [0, 1]) to order policies that meet as many; that term
+    schedule), plus 0.01 × the mean tracking accuracy over every condition's episodes that have
+    one (a fallen episode counts 0, accuracies clipped to [0, 1]; standing, turning or stepping
+    in place has none) to order policies that meet as many; that term
     is below one row's worth (1/22), so a row met always outweighs it."""
     met = sum(bool(r["passed"]) for r in results) + bool(schedule["passed"])
     accuracies = [
         0.0 if fell else min(1.0, max(0.0, acc))
         for r in results
         for acc, fell in zip(r["tracking_accuracy"], r["fell"], strict=True)
+        if acc is not None or fell  # rows without a forward command have no accuracy
     ]
     return met / (len(results) + 1) + 0.01 * float(np.mean(accuracies))
