@@ -25,8 +25,69 @@ from lorm.envs.core import LormBatch  # noqa: E402
 from lorm.policies import ControllerPolicy, load_policy  # noqa: E402
 from lorm.robot.constants import CONTROLLED_JOINTS, JOINT_NAMES  # noqa: E402
 
-SRC = Path(__file__).resolve().parents[1] / "src"
-BENCH = Path(__file__).resolve().parents[1] / "bench"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+BENCH = ROOT / "bench"
+
+# The controller's joint targets against the env's, step for step: the network runs in float32
+# in onnxruntime / numpy and in torch, so the actions differ by a few float32 rounding steps, and
+# the targets by that times the action scale (0.5 rad). Measured 2026-12-23 (AMD EPYC family 25)
+# with fast-plain over 120 steps at seeds 0-4: at most 2.98e-7 rad with onnxruntime (actions
+# 5.96e-7 apart), 1.79e-7 rad with numpy. The bound, stated in the README: 4e-7 rad, a third
+# above the measured (about two more rounding steps of an action near 1, 1.2e-7 each, x 0.5 rad).
+PARITY_RAD = 4e-7
+
+# Eq. 18 written out, independent of lorm.residual: the 12 controlled joints (their columns in the
+# 20 targets, JOINT_NAMES order) and Table 3's action mirror: each right/left pair swapped and its
+# sign flipped (the Darwin-OP's left and right servos turn opposite ways for a mirrored motion).
+CONTROLLED_BY_HAND = ("ShoulderR", "ShoulderL", "PelvR", "PelvL", "LegUpperR", "LegUpperL",
+                      "LegLowerR", "LegLowerL", "AnkleR", "AnkleL", "FootR", "FootL")  # fmt: skip
+
+
+def mirrored_by_hand(bias: list[float]) -> list[float]:
+    """(12,) biases of the right/left pairs (R, L, R, L, ...) mirrored: (-L, -R, -L, -R, ...)."""
+    out = []
+    for k in range(0, 12, 2):
+        out += [-bias[k + 1], -bias[k]]
+    return out
+
+
+def targets_by_hand(reference_row, action, phase: int, scale: float, low, high) -> np.ndarray:
+    """Eq. 18 for one step: the (20,) reference action [rad] of ``phase`` plus ``scale`` [rad]
+    times the (12,) action clipped to [-1, 1] on the controlled joints, mirrored at phases 9-17
+    (state-action symmetry), then clipped to the servos' (20,) control range [rad]."""
+    bias = [scale * min(max(float(a), -1.0), 1.0) for a in action]
+    if phase >= 9:
+        bias = mirrored_by_hand(bias)
+    out = [float(r) for r in reference_row]
+    for name, b in zip(CONTROLLED_BY_HAND, bias, strict=True):
+        out[JOINT_NAMES.index(name)] += b
+    return np.array([min(max(v, lo), hi) for v, lo, hi in zip(out, low, high, strict=True)])
+
+
+def sim_targets_by_hand(sim: LormBatch, action: np.ndarray) -> np.ndarray:
+    """targets_by_hand for the first simulation of ``sim`` at its phase: its reference row (the
+    recorded cycle, or the commanded grid's cycle of its command) and the MuJoCo model's range."""
+    phase = int(sim.phase[0])
+    row = sim.ref_actions[0, phase] if sim.commanded else sim.reference.actions[phase]
+    low, high = sim.model.actuator_ctrlrange.T
+    return targets_by_hand(row, action[0], phase, sim.config.action_scale, low, high)
+
+
+def test_eq18_by_hand_is_table_3s_mirror():
+    """The hand-written rule itself: a bias on AnkleR alone moves AnkleR before phase 9 and,
+    mirrored, AnkleL the other way from phase 9; a huge action is clipped to the scale."""
+    ref, low, high = np.zeros(20), np.full(20, -3.0), np.full(20, 3.0)
+    action = np.zeros(12)
+    action[CONTROLLED_BY_HAND.index("AnkleR")] = 0.4
+    ankle_r, ankle_l = JOINT_NAMES.index("AnkleR"), JOINT_NAMES.index("AnkleL")
+    early = targets_by_hand(ref, action, 3, 0.5, low, high)
+    late = targets_by_hand(ref, action, 12, 0.5, low, high)
+    assert early[ankle_r] == 0.2 and np.count_nonzero(early) == 1
+    assert late[ankle_l] == -0.2 and np.count_nonzero(late) == 1
+    action[CONTROLLED_BY_HAND.index("AnkleR")] = 1e6
+    assert targets_by_hand(ref, action, 0, 0.5, low, high)[ankle_r] == 0.5
+    assert targets_by_hand(ref, action, 0, 0.5, low, np.full(20, 0.3))[ankle_r] == 0.3
 
 
 @pytest.fixture(scope="module")
@@ -93,18 +154,38 @@ def test_controller_gives_the_env_joint_targets_step_for_step(exported, fast_pla
     sim = LormBatch(cfg)
     obs = sim.reset()
     ctrl.reset(int(sim.phase[0]))
-    phases = set()
+    phases, worst = set(), 0.0
     for _ in range(120):
         action = fast_plain(obs)
-        expected = sim.joint_targets(action, noise=False)[0]
+        expected = sim_targets_by_hand(sim, action)  # Eq. 18 by hand, not lorm.residual
         phases.add(ctrl.phase)
-        # Eq. 18 is the env's to the last bit; the network is the policy's to float32 rounding
-        np.testing.assert_array_equal(ctrl.targets(obs[0], action=action[0]), expected)
-        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)
+        # Eq. 18 is the env's and the hand's to float64 rounding; the network is the policy's to
+        # float32 rounding (PARITY_RAD)
+        np.testing.assert_allclose(sim.joint_targets(action, noise=False)[0], expected, atol=1e-12)
+        np.testing.assert_allclose(ctrl.targets(obs[0], action=action[0]), expected, atol=1e-12)
+        worst = max(worst, float(np.abs(ctrl.step(obs[0]) - expected).max()))
         obs, _, terminated, _, _ = sim.step(action)
         assert ctrl.phase == sim.phase[0]
         assert not terminated[0]
     assert phases == set(range(18))
+    assert worst <= PARITY_RAD, f"{backend}: targets {worst:.3g} rad from the env's"
+
+
+def test_the_readme_states_the_parity_the_test_checks():
+    import re
+
+    """Wherever README.md or docs/ state the controller's parity ("targets are the env's to
+    within X rad"), X is the bound checked here; and it is stated somewhere."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    stated = {
+        page.relative_to(ROOT).as_posix(): float(value)
+        for page in pages
+        for value in re.findall(
+            r"targets are the env's to (?:within )?([0-9.]+e-[0-9]+) rad", page.read_text()
+        )  # fmt: skip
+    }
+    assert stated, "neither README.md nor docs/ state the controller's parity (tests/test_onnx.py)"
+    assert all(value == PARITY_RAD for value in stated.values()), stated
 
 
 def test_controller_checks_the_phase_and_its_files(exported, tmp_path):
@@ -249,9 +330,9 @@ def test_command_task_controller_follows_the_commanded_reference(tmp_path, obser
         steps += 1
         action = policy(obs)
         largest = max(largest, float(np.abs(action).max()))
-        expected = sim.joint_targets(action, noise=False)[0]
+        expected = sim_targets_by_hand(sim, action)  # the env's grid reference of its command
         commands.add(tuple(sim.command[0]))
-        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)
+        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=PARITY_RAD, rtol=0)
         obs, _, terminated, _, _ = sim.step(action)
         if terminated[0]:
             break
@@ -263,7 +344,8 @@ def test_controller_runs_the_speed_loop_of_the_simulation(tmp_path, exported):
     controller's joint targets are the env's for the network fed the loop's shaped command, with
     the reference of the command as given; a policy of another task has no speed loop."""
     from lorm.envs.config import CommandConfig, LormConfig
-    from lorm.speed_loop import SpeedLoop, SpeedLoopConfig
+    from lorm.robot.state import STATE_LAYOUT
+    from lorm.speed_loop import SpeedLoopConfig
 
     cfg = LormConfig(task="command", command=CommandConfig(fixed=(0.3, 0.05, 0.2)), seed=0)
     policy, onnx, _ = _untrained_command_export(tmp_path, cfg)
@@ -271,19 +353,36 @@ def test_controller_runs_the_speed_loop_of_the_simulation(tmp_path, exported):
     ctrl = Controller(onnx, backend="numpy", speed_loop=loop_cfg)
     plain = Controller(onnx, backend="numpy")
     sim = LormBatch(dataclasses.replace(cfg, init="fsi", action_noise_std=0.0))
-    loop = SpeedLoop.for_config(loop_cfg, sim.config, 1)
+    # lorm.speed_loop's table by hand, one episode (k_p 0): the torso's v_x, v_y (state entries
+    # lin_vel x, y) over the last 3 observations; once 3 are in, I += k_i (v - mean) dt, clipped;
+    # the network sees v_x + I and v_y + I_y clipped to the trained ranges (command entries 71,
+    # 72). At phases 9-17 the observation holds v_y and the command's v_y mirrored (sign flipped,
+    # the exact mirror): the loop works on them unmirrored and mirrors its v_y back.
+    vx_i, vy_i = STATE_LAYOUT["lin_vel"].start, STATE_LAYOUT["lin_vel"].start + 1
+    (vx_lo, vx_hi), (vy_lo, vy_hi) = cfg.command.vx_range, cfg.command.vy_range
+    seen_vx, seen_vy, integral, integral_y = [], [], 0.0, 0.0
     obs, shaped_differs, steps = sim.reset(), 0, 0
     while steps < 25:
         steps += 1
-        seen = loop(obs, sim.mirrored())
+        sign = -1.0 if sim.phase[0] >= 9 else 1.0
+        row = obs[0].astype(np.float64)
+        vx, vy = float(row[71]), sign * float(row[72])  # the user's command, unmirrored
+        seen_vx, seen_vy = [*seen_vx, row[vx_i]][-3:], [*seen_vy, sign * row[vy_i]][-3:]
+        if len(seen_vx) == 3:
+            integral = min(max(integral + 5.0 * (vx - np.mean(seen_vx)) * 0.032, -0.2), 0.2)
+            integral_y = min(max(integral_y + 5.0 * (vy - np.mean(seen_vy)) * 0.032, -0.1), 0.1)
+        seen = obs.copy()
+        seen[0, 71] = min(max(vx + integral, vx_lo), vx_hi)
+        seen[0, 72] = sign * min(max(vy + integral_y, vy_lo), vy_hi)
         action = policy(seen)
-        expected = sim.joint_targets(action, noise=False)[0]
-        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=1e-5, rtol=0)
-        shaped_differs += not np.allclose(plain.step(obs[0]), expected, atol=1e-5)
+        expected = sim_targets_by_hand(sim, action)
+        np.testing.assert_allclose(ctrl.step(obs[0]), expected, atol=PARITY_RAD, rtol=0)
+        shaped_differs += not np.allclose(plain.step(obs[0]), expected, atol=PARITY_RAD)
         obs, _, terminated, _, _ = sim.step(action)
         if terminated[0]:
             break
     assert steps >= 12 and shaped_differs >= 6  # the loop changed what the network saw
+    assert integral != 0.0 and integral_y != 0.0
     with pytest.raises(ValueError, match="needs a commanded policy"):
         Controller(exported, speed_loop=loop_cfg)
 
