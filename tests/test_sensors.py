@@ -204,3 +204,46 @@ def test_mean_rate_by_hand():
     qb = np.array([[math.cos(math.pi / 4) * math.cos(0.008), math.cos(math.pi / 4) * math.sin(0.008),
                     math.sin(math.pi / 4) * math.sin(0.008), math.sin(math.pi / 4) * math.cos(0.008)]])  # fmt: skip
     assert _mean_rate(qa, qb, 0.032)[0] == pytest.approx([0.5, 0.0, 0.0], abs=1e-9)
+
+
+def test_previous_action_is_observed_in_the_body_frame_and_mirrored_with_the_phase():
+    b = _batch()
+    b.reset(phases=np.array([0]))
+    a = np.zeros((1, 12))
+    a[0, 0] = 0.4  # ShoulderR's output: a bias of 0.4 x action_scale 0.5 = 0.2 rad
+    obs = b.step(a)[0]
+    lay = sensors.ROBOT_OBS_LAYOUT
+    prev = obs[0, b.obs_structure["sensors"]][lay["prev_action"]]
+    assert prev[0] == pytest.approx(0.4) and np.count_nonzero(prev) == 1
+    # At phase 9 the policy acts in the mirrored frame (Fig. 6): its ShoulderR output is the
+    # body's ShoulderL, negated (FACTS §1c: q_L' = -q_R) -> the body-frame bias is -0.4 on
+    # ShoulderL; at phase 10, still mirrored, the observation shows it mirrored back: +0.4 on
+    # ShoulderR.
+    b2 = _batch()
+    b2.reset(phases=np.array([9]))
+    b2.step(a)
+    assert b2.sensing.observer.prev_action[0, :2] == pytest.approx([0.0, -0.4])
+    obs2 = b2.observe(np.array([0]))
+    prev2 = obs2[0, b2.obs_structure["sensors"]][lay["prev_action"]]
+    assert prev2[:2] == pytest.approx([0.4, 0.0])
+
+
+def test_the_speed_loops_velocity_is_forward_in_the_heading_frame():
+    # The paper walk's speed loop reads the cycle-mean velocity (command.observe_velocity). A
+    # torso that moves 1 cm along its heading in one step moves at 0.01 / 0.032 = 0.3125 m/s
+    # forward; facing +y (yaw 90°), that is a move along world +y.
+    cfg = LormConfig(task="command", seed=0, command={"fixed": (0.3, 0.0, 0.0),
+                                                      "observe_velocity": True})  # fmt: skip
+    b = LormBatch(cfg, num_envs=1)
+    b.reset(phases=np.array([0]))
+    yaw = math.pi / 2
+    b.state[0, 5] = yaw  # the robot's heading (heading_cmd is 0)
+    b._start_history(np.array([0]))
+    prev = b.qpos[:, 0:2].copy()
+    b.qpos[0, 1] += 0.01
+    b.steps[:] = 1
+    forward = b._measure_velocity(prev, np.array([True]))
+    assert forward[0] == pytest.approx(0.01)
+    assert b.body_vel[0, 0] == pytest.approx(0.3125)
+    assert b.cycle_vx[0] == pytest.approx(0.3125)  # the window is one step long here
+    assert b.body_vel[0, 1] == pytest.approx(0.0, abs=1e-12)  # no sideways part
