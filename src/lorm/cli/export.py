@@ -13,6 +13,7 @@ from lorm.cli.common import SEED, CliError, integer, out_file
 def run(args) -> None:
     """Export SOURCE: a run's checkpoint as a policy file (--out), and/or a policy as an ONNX
     graph for a robot (--onnx)."""
+    from lorm.api import onnx_replaces
     from lorm.export import export_run
     from lorm.run_folder import CONFIG, is_run, read_run_config
     from lorm.speed_loop import chosen_loop
@@ -23,6 +24,9 @@ def run(args) -> None:
     if args.steps is not None and args.best:
         raise CliError("give --steps or --best, not both")
     source_is_run = is_run(source)
+    clash = onnx_replaces(args.out or (None if source_is_run else source), args.onnx)
+    if clash is not None:
+        raise CliError(f"--onnx {args.onnx}: {clash}")
     if not source_is_run and (args.steps is not None or args.best):
         raise CliError(
             f"--steps and --best pick a checkpoint of a training run; {args.source!r} is not a "
