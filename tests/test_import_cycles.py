@@ -3,7 +3,9 @@
 The graph is read from the source with :mod:`ast`: every ``import`` and ``from ... import`` of a
 lorm module, at module level or inside a function (a function-level import is still a dependency:
 it only moves the circle to run time). ``from lorm.x import y`` is an edge to ``lorm.x.y`` where
-that is a module, else to ``lorm.x``. A package's ``__init__`` is the package's node.
+that is a module, else to ``lorm.x``. A package's ``__init__`` is the package's node. Imports
+under ``if TYPE_CHECKING:`` are never run and are not edges (lorm/__init__.py names the public API
+there for type checkers and loads it at run time by name, on first use).
 """
 
 from __future__ import annotations
@@ -34,7 +36,18 @@ def imports(name: str, path: Path, known: set[str]) -> set[str]:
     """The lorm modules that module ``name`` (file ``path``) imports, anywhere in its body."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    unrun = {
+        id(n)
+        for block in ast.walk(tree)
+        if isinstance(block, ast.If)
+        and ast.unparse(block.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+        for stmt in block.body
+        for n in ast.walk(stmt)
+    }
+    for node in ast.walk(tree):
+        if id(node) in unrun:
+            continue
         if isinstance(node, ast.Import):
             targets = [alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom):
@@ -103,10 +116,14 @@ def test_the_cycle_finder_finds_a_circle_through_a_function_level_import(tmp_pat
     (pkg / "sub").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
     (pkg / "sub" / "__init__.py").write_text("")
-    (pkg / "a.py").write_text("from lorm.sub.b import thing\n")
+    (pkg / "a.py").write_text("from lorm.sub.b import thing\nimport lorm.e\n")
     (pkg / "sub" / "b.py").write_text("def f():\n    from ..c import g\n")
     (pkg / "c.py").write_text("import lorm.a\n")
     (pkg / "d.py").write_text("from lorm import c\n")  # into the circle, not part of it
+    # e -> c for type checkers only: not run, so e is not part of the circle
+    (pkg / "e.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import lorm.c\n"
+    )
     mods = modules(pkg)
     known = set(mods)
     graph = {n: imports(n, p, known) for n, p in mods.items()}
