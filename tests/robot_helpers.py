@@ -79,3 +79,53 @@ class Sim:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+
+
+class ReferenceController(HoldController):
+    """Plays the reference gait's 18 joint-target phases open loop, one per step: the robot
+    walks (about 0.09 m/s) without any feedback."""
+
+    def __init__(self):
+        from lorm.reference.motion import load_reference
+
+        self.cycle = load_reference().actions
+        super().__init__(self.cycle[0])
+        self.phase = 0
+
+    def reset(self):
+        super().reset()
+        self.phase = 0
+
+    def step_raw(self, joint_ticks, gyro_raw, accel_raw, command):
+        super().step_raw(joint_ticks, gyro_raw, accel_raw, command)
+        targets = self.cycle[self.phase]
+        self.phase = (self.phase + 1) % len(self.cycle)
+        return targets.copy()
+
+
+TEST_OPTIONS = dict(start_move_s=0.5, stop_move_s=0.5, power_on_wait_s=0.05,
+                    overrun_steps=10**6, p_gain=251)  # fmt: skip
+REPLY_TIMEOUT_MS = 30  # the test machine is loaded: a late reply must not look like a silent one
+
+
+def run_script(argv=None) -> None:
+    """``python tests/robot_helpers.py PORT LOG hold|reference SECONDS``: the CLI's run path
+    (open_bus, run_robot, finish: exit 1 on a fault stop) with a test controller."""
+    from lorm.hardware.cli import finish, open_bus, run_robot
+    from lorm.hardware.loop import RunOptions, constant_command
+
+    port, log, kind, seconds = argv if argv is not None else sys.argv[1:]
+    controller = HoldController() if kind == "hold" else ReferenceController()
+    options = RunOptions(seconds=float(seconds) if float(seconds) > 0 else None, **TEST_OPTIONS)
+    bus = open_bus(port, 1_000_000, REPLY_TIMEOUT_MS)
+    try:
+        stop = run_robot(controller, bus, constant_command([0.0, 0.0, 0.0]), options, log,
+                         {"policy": kind, "port": port})  # fmt: skip
+    finally:
+        bus.close()
+    finish(stop, log)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT / "src"))
+    run_script()

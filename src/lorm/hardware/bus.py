@@ -7,6 +7,9 @@ step, every failure named by device (HARDWARE H1-H6).
 | read | BULK READ | the 20 present positions (2 bytes from address 36), the CM-730's gyro, accelerometer and voltage (13 bytes from address 38) |
 | write | SYNC WRITE | D, I, P, reserved, goal position (6 bytes from address 26) of the 20 servos |
 
+Outside the loop (``check``, power on, the start), pings, reads and writes take the SDK's own
+timeout and are tried ``STARTUP_ATTEMPTS`` (3) times before a device counts as missing.
+
 Timeouts: the SDK's own packet timeout is at least 34 ms (HARDWARE H6), longer than a control
 step, so every read here sets its own: ``reply_timeout_s`` after the previous device's status
 packet (plus the reply's wire time and the device's return delay). A device that fails in a step's
@@ -30,7 +33,7 @@ import numpy as np
 from lorm.hardware import constants as hw
 from lorm.hardware.constants import device_name
 
-PORT_TIMEOUT_S = 0.040  # startup reads and pings (check, power on): no step to keep
+STARTUP_ATTEMPTS = 3  # pings, reads and writes outside the loop (check, power on) are retried
 REPLY_TIMEOUT_S = 0.003  # per device in a step's bulk read, after the previous status packet
 STEP_RETRIES = 2  # extra bulk reads per step for the devices not read yet
 MAX_LATENCY_TIMER_MS = 2  # an FTDI latency timer above this costs a control step per read
@@ -186,11 +189,13 @@ class Bus:
 
     # --- startup ---------------------------------------------------------------------------------
     def ping(self, dxl_id: int) -> tuple[int | None, int]:
-        """(model number, error byte) of ``dxl_id``, or (None, 0) if it does not answer."""
-        model, result, error = self.ph.ping(self.port, dxl_id)
-        if result != self.sdk.COMM_SUCCESS:
-            return None, 0
-        return model, error
+        """(model number, error byte) of ``dxl_id``, or (None, 0) if it does not answer
+        ``STARTUP_ATTEMPTS`` pings."""
+        for _ in range(STARTUP_ATTEMPTS):
+            model, result, error = self.ph.ping(self.port, dxl_id)
+            if result == self.sdk.COMM_SUCCESS:
+                return model, error
+        return None, 0
 
     def find_cm730(self) -> None:
         """Ping the CM-730, raising NotADynamixelBus if it does not answer as one."""
@@ -209,13 +214,19 @@ class Bus:
 
     def read(self, dxl_id: int, address: int, length: int) -> bytes:
         """``length`` bytes from ``address`` of ``dxl_id`` (READ), or DeviceError."""
-        data, result, error = self.ph.readTxRx(self.port, dxl_id, address, length)
+        for _ in range(STARTUP_ATTEMPTS):
+            data, result, error = self.ph.readTxRx(self.port, dxl_id, address, length)
+            if result == self.sdk.COMM_SUCCESS:
+                break
         self._check(dxl_id, result, error, f"read of {length} bytes at address {address}")
         return bytes(data)
 
     def write1(self, dxl_id: int, address: int, value: int) -> None:
         """Write one byte (WRITE, with its status packet), or DeviceError."""
-        result, error = self.ph.write1ByteTxRx(self.port, dxl_id, address, value)
+        for _ in range(STARTUP_ATTEMPTS):
+            result, error = self.ph.write1ByteTxRx(self.port, dxl_id, address, value)
+            if result == self.sdk.COMM_SUCCESS:
+                break
         self._check(dxl_id, result, error, f"write of {value} to address {address}")
 
     def power_on(self, wait_s: float = hw.POWER_ON_WAIT_S) -> None:

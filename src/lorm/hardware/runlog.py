@@ -22,7 +22,6 @@ from lorm.robot.constants import JOINT_NAMES
 
 FORMAT = "lorm-robot-log"
 VERSION = 1
-FLUSH_EVERY = 32  # steps (about 1 s)
 
 
 def _list(x):
@@ -41,7 +40,6 @@ class RunLog:
                 **header}  # fmt: skip
         self._write(head)
         self.file.flush()
-        self._n = 0
 
     def _write(self, obj: dict) -> None:
         self.file.write(json.dumps(obj, separators=(",", ":")) + "\n")
@@ -60,9 +58,7 @@ class RunLog:
                "observation": _list(obs), "action": _list(act),
                "targets": _list(np.round(targets, 6)), "goal_ticks": _list(goal_ticks)}  # fmt: skip
         self._write(row)
-        self._n += 1
-        if self._n % FLUSH_EVERY == 0:
-            self.file.flush()
+        self.file.flush()  # a run that dies keeps every step before
 
     def stop(self, stop, counters: dict) -> None:
         self._write({"type": "stop", "code": stop.code, "message": stop.message,
