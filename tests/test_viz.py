@@ -7,12 +7,19 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco (see lorm.viz.video)
 
 import math  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from lorm.evaluation import Rollout  # noqa: E402
-from lorm.robot.constants import CONTROL_DT, JOINT_INDEX, NUM_JOINTS, NUM_PHASES  # noqa: E402
+from lorm.robot.constants import (  # noqa: E402
+    CONTROL_DT,
+    JOINT_INDEX,
+    JOINT_NAMES,
+    NUM_JOINTS,
+    NUM_PHASES,
+)
 from lorm.viz import (  # noqa: E402
     plot_ankles,
     plot_push_response,
@@ -67,6 +74,40 @@ def assert_png(path) -> None:
     assert path.read_bytes()[:8] == PNG_MAGIC
 
 
+@pytest.fixture
+def drawn(monkeypatch):
+    """{file name: the Figure written to it}: every figure the plots save, kept for its artists
+    (the PNG is still written, by the real writer)."""
+    import lorm.viz.plots as plots
+
+    figures, save = {}, plots._save
+
+    def keep(fig, out):
+        figures[Path(out).name] = fig
+        return save(fig, out)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return figures
+
+
+def lines_by_label(ax) -> dict:
+    return {line.get_label(): line for line in ax.get_lines()}
+
+
+def assert_pixel_drawn(png, ax, x: float, y: float, colour: str, radius: int = 2) -> None:
+    """A pixel of ``colour`` within ``radius`` px of the data point (x, y) of ``ax`` in the PNG
+    read back (matplotlib.image): the line is drawn where the data says."""
+    from matplotlib.colors import to_rgb
+    from matplotlib.image import imread
+
+    image = imread(png)[:, :, :3]
+    px, py = ax.transData.transform((x, y))
+    row, col = round(image.shape[0] - py), round(px)
+    patch = image[row - radius : row + radius + 1, col - radius : col + radius + 1]
+    distance = np.abs(patch - np.array(to_rgb(colour))).sum(axis=2)
+    assert distance.min() < 0.1, (png.name, x, y, colour, float(distance.min()))
+
+
 def test_push_windows():
     f = np.zeros((20, 3))
     f[2:5, 0] = 10.0
@@ -75,40 +116,97 @@ def test_push_windows():
     assert push_windows(np.zeros((5, 3))) == []
 
 
-def test_write_all_plots(tmp_path):
-    paths = write_all_plots(walking_rollout(), tmp_path / "plots")
+def test_write_all_plots(tmp_path, drawn):
+    rollout = walking_rollout()
+    paths = write_all_plots(rollout, tmp_path / "plots")
     names = sorted(p.name for p in paths)
     assert names == ["ankles.png", "position_orientation.png", "push_response.png", "speed.png"]
     for p in paths:
         assert_png(p)
+    # what each plot shows, from the synthetic walk's definition (start yaw 0: the start frame is
+    # the world's, from the start position): x = 0.3 t, y = 0.01 sin(phase / 2), roll 0.05 sin,
+    # pitch 0.03 cos, yaw 0.1 sin(pi t / T) [rad, plotted in deg]
+    t = np.arange(201) * CONTROL_DT
+    phase = 2 * np.pi * np.arange(201) / NUM_PHASES
+    position, path, angles = drawn["position_orientation.png"].axes
+    lines = lines_by_label(position)
+    np.testing.assert_allclose(lines["x (forward)"].get_xdata(), t)
+    np.testing.assert_allclose(lines["x (forward)"].get_ydata(), 0.3 * t, atol=1e-12)
+    np.testing.assert_allclose(lines["y (lateral)"].get_ydata(), 0.01 * np.sin(phase / 2),
+                               atol=1e-12)  # fmt: skip
+    end = [0.3 * 200 * 0.032, 0.01 * np.sin(np.pi * 200 / 18)]  # the path's end, step 200
+    np.testing.assert_allclose(path.get_lines()[0].get_xydata()[-1], end, atol=1e-12)
+    euler = [line.get_ydata() for line in angles.get_lines()]
+    np.testing.assert_allclose(euler[0], np.degrees(0.05 * np.sin(phase)), atol=1e-9)
+    np.testing.assert_allclose(euler[1], np.degrees(0.03 * np.cos(phase)), atol=1e-9)
+    np.testing.assert_allclose(euler[2], np.degrees(0.1 * np.sin(t / t[-1] * np.pi)), atol=1e-9)
+    # Fig. 14: 0.3 m/s from one cycle on (x over 18 steps), the mean 0.3 and the target 0.313
+    (speed,) = drawn["speed.png"].axes
+    measured, mean, target = speed.get_lines()
+    np.testing.assert_allclose(measured.get_xdata(), t[18:])
+    np.testing.assert_allclose(measured.get_ydata(), 0.3, rtol=1e-12)
+    assert mean.get_ydata()[0] == pytest.approx(0.3) and target.get_ydata()[0] == 0.313
+    # Fig. 20: the ankles 0.5 + 0.2 sin and -0.5 + 0.2 sin [rad] in deg, and drawn there
+    (ankles,) = drawn["ankles.png"].axes
+    lines = lines_by_label(ankles)
+    np.testing.assert_allclose(lines["AnkleR"].get_ydata(), np.degrees(0.5 + 0.2 * np.sin(phase)))
+    np.testing.assert_allclose(lines["AnkleL"].get_ydata(), np.degrees(-0.5 + 0.2 * np.sin(phase)))
+    png = tmp_path / "plots" / "ankles.png"
+    for k in (10, 60, 150):
+        assert_pixel_drawn(png, ankles, t[k], np.degrees(0.5 + 0.2 * np.sin(phase[k])), "C0")
+        assert_pixel_drawn(png, ankles, t[k], np.degrees(-0.5 + 0.2 * np.sin(phase[k])), "C1")
+    # Figs. 21-22: the two 8-step pushes of 10 N shaded from step 50 and 150, in both panels
+    for ax in drawn["push_response.png"].axes:
+        spans = [(p.get_x(), p.get_x() + p.get_width()) for p in ax.patches]  # data x [s]
+        assert spans == [
+            pytest.approx((50 * CONTROL_DT, 58 * CONTROL_DT)),
+            pytest.approx((150 * CONTROL_DT, 158 * CONTROL_DT)),
+        ]
+    notes = [text.get_text() for text in drawn["push_response.png"].axes[0].texts]
+    assert notes == ["[10,0,0] N", "[10,0,0] N"]
     assert not list((tmp_path / "plots").glob(".*"))  # no temp files left behind
     # No pushes -> no push plot.
     paths = write_all_plots(walking_rollout(pushes=False), tmp_path / "nopush")
     assert "push_response.png" not in {p.name for p in paths}
 
 
-def test_plot_ankles_with_terrain_and_push_plot(tmp_path):
+def test_plot_ankles_with_terrain_and_push_plot(tmp_path, drawn):
     def slope_height(x: float) -> float:  # scalar-only: the plot must evaluate it pointwise
         return math.tan(0.1) * max(0.0, x - 1.0)
 
     assert_png(plot_ankles(walking_rollout(100), tmp_path / "ankles.png", slope_height))
+    ankles, ground = drawn["ankles.png"].axes  # the ground under the torso: flat, then the slope
+    x = 0.3 * np.arange(101) * CONTROL_DT
+    np.testing.assert_allclose(ground.get_lines()[0].get_ydata(),
+                               np.tan(0.1) * np.maximum(0.0, x - 1.0), atol=1e-12)  # fmt: skip
     assert_png(plot_push_response(walking_rollout(100), tmp_path / "push.png"))
 
 
-def test_plot_reference_cycle(tmp_path):
+def test_plot_reference_cycle(tmp_path, drawn):
     rng = np.random.default_rng(0)
     raw = rng.normal(0.0, 0.3, (NUM_PHASES, NUM_JOINTS))
     assert_png(plot_reference_cycle(raw, raw * 0.9, tmp_path / "fig5.png"))
+    axes = drawn["fig5.png"].axes  # one panel per joint, JOINT_NAMES order: raw and symmetric
+    assert [ax.get_title() for ax in axes] == list(JOINT_NAMES)
+    for j, ax in enumerate(axes):
+        solid, dashed = ax.get_lines()
+        np.testing.assert_allclose(solid.get_ydata(), np.degrees(raw[:, j]))
+        np.testing.assert_allclose(dashed.get_ydata(), np.degrees(0.9 * raw[:, j]))
+        assert (solid.get_linestyle(), dashed.get_linestyle()) == ("-", "--")
     with pytest.raises(ValueError):
         plot_reference_cycle(raw[:, :12], raw[:, :12], tmp_path / "bad.png")
 
 
-def test_plot_step_responses(tmp_path):
+def test_plot_step_responses(tmp_path, drawn):
     t = np.linspace(0.0, 0.5, 51)
     fast = (t, 1.0 - np.exp(-t / 0.02))
     slow = (t, 1.0 - np.exp(-t / 0.1))
     out = plot_step_responses(t, {"kp=20": fast, "kp=5": slow}, 1.0, tmp_path / "step.png")
     assert_png(out)
+    lines = lines_by_label(drawn["step.png"].axes[0])
+    np.testing.assert_array_equal(lines["kp=20"].get_ydata(), fast[1])
+    np.testing.assert_array_equal(lines["kp=5"].get_ydata(), slow[1])
+    assert_pixel_drawn(out, drawn["step.png"].axes[0], t[10], slow[1][10], "C1")
     assert_png(plot_step_responses(t, {"a": fast}, np.ones_like(t), tmp_path / "step2.png"))
 
 
