@@ -14,12 +14,24 @@ from lorm.experiments import EXPERIMENTS
 from lorm.experiments.claims import (
     MIN_SEEDS,
     UNMEASURED,
+    Cause,
     Claim,
     capable_claims,
+    cause_fits,
     paper_claims,
+    protocol,
+    spread,
     verdict,
+    worse,
 )
-from lorm.experiments.report import build_report, load_results
+from lorm.experiments.report import (
+    MISSING_CAUSE,
+    build_report,
+    claim_fell,
+    claim_stats,
+    format_causes,
+    load_results,
+)
 
 HEIGHT = 0.4651
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "experiments"
@@ -106,12 +118,13 @@ def test_the_page_judges_measured_claims_and_says_not_run_for_the_rest(tmp_path)
 
 def test_report_from_the_shipped_results_files(tmp_path, capsys, monkeypatch):
     out = tmp_path / "REPRODUCTION.md"
-    monkeypatch.chdir(DOCS.parents[1])  # the page names the files as the command was given them
-    files = [f"docs/experiments/{p.name}" for p in sorted(DOCS.glob("*.json"))]
-    assert files
-    assert main(["experiment", "report", "--results", *files, "--page", str(out)]) == 0
+    monkeypatch.chdir(tmp_path)  # the page is the same from any working directory
+    assert main(["experiment", "report", "--shipped", "--page", str(out)]) == 0
     page = out.read_text()
-    assert page == (DOCS.parent / "REPRODUCTION.md").read_text()  # the committed page is current
+    assert page == (DOCS.parent / "REPRODUCTION.md").read_text()  # the committed page, exactly
+    assert out.read_bytes() == (DOCS.parent / "REPRODUCTION.md").read_bytes()
+    files = sorted(DOCS.glob("*.json"))
+    assert files and all(f"| `docs/experiments/{p.name}` |" in page for p in files)
     for row in page.splitlines():  # a claim's verdict follows its experiment's number of seeds
         name = next((n for n in EXPERIMENTS if f"| {n}: `" in row), None)
         if name is None or "not run" in row:
@@ -121,7 +134,9 @@ def test_report_from_the_shipped_results_files(tmp_path, capsys, monkeypatch):
     straight = json.loads((DOCS / "straightness-heading-band.json").read_text())["rows"][0]
     mean, std = straight["relative_deviation@plain"], straight["std"]["relative_deviation@plain"]
     assert mean - std > 0.014  # worse than the paper's 1.4 % by more than the spread:
-    assert "| **not reproduced** | straightness-heading-band: `relative_deviation@plain` |" in page
+    line = next(x for x in page.splitlines() if "heading band 20 deg (the paper's)" in x)
+    assert "| **not reproduced** |" in line and "straightness-heading-band: `relative" in line
+    assert f"ours worse: by {100 * (mean - 0.014):.1f} points" in line  # by how much, computed
     table4 = json.loads((DOCS / "table4-symmetry.json").read_text())
     speed = next(r for r in table4["rows"] if r["variant"].startswith("no symm"))
     n, value = len(table4["seeds"]), f"{speed['mean_speed_mps@plain']:.3f}"
@@ -131,3 +146,127 @@ def test_report_from_the_shipped_results_files(tmp_path, capsys, monkeypatch):
     bad.write_text("{}")
     assert main(["experiment", "report", "--results", str(bad), "--page", str(out)]) == 2
     assert "is not a results.json" in capsys.readouterr().err
+
+
+def _verdicts(results) -> list[tuple[Claim, dict, str]]:
+    judged = []
+    for claim in paper_claims(HEIGHT) + capable_claims():
+        stats = claim_stats(claim, results)
+        judged.append((claim, stats, verdict(claim, stats, claim_fell(claim, results))))
+    return judged
+
+
+def test_every_claim_not_reproduced_or_inconclusive_has_a_cause_that_fits():
+    results = load_results(sorted(DOCS.glob("*.json")))
+    judged = _verdicts(results)
+    open_claims = [(c, s, v) for c, s, v in judged if v not in ("reproduced", "not run")]
+    assert len(open_claims) >= 30  # the shipped results leave many open: each needs its cause
+    for claim, stats, text in open_claims:
+        assert any(cause_fits(c.kind, text) for c in claim.causes), (claim.text, text)
+        cell = format_causes(claim, stats, text, results)
+        assert cell and cell != MISSING_CAUSE, claim.text
+    page = (DOCS.parent / "REPRODUCTION.md").read_text()
+    assert MISSING_CAUSE not in page
+    header = next(x for x in page.splitlines() if x.startswith("| paper | claim |"))
+    assert "| verdict | cause |" in header  # the causes have their own column
+
+
+def test_a_cause_is_shown_only_beside_a_verdict_it_fits():
+    col = "mean_speed_mps@plain"
+    claim = Claim("T", "speed", "fig9-rsi-fsi", col, ("RSI",), 0.5, unit="m/s",
+                  causes=(spread("seeds disagree"), worse(), protocol("ours differs so")))  # fmt: skip
+
+    def cell(mean, std):
+        rows = [{"variant": "RSI", "runs": 3, col: mean, "std": {col: std}, "falls@plain": 0}]
+        results = {"fig9-rsi-fsi": (Path("x.json"), _results("fig9-rsi-fsi", rows))}
+        stats = claim_stats(claim, results)
+        text = verdict(claim, stats, claim_fell(claim, results))
+        return text, format_causes(claim, stats, text, results)
+
+    assert cell(0.40, 0.02) == (
+        "not reproduced",
+        "ours worse: by 0.100 m/s (20 %); protocol: ours differs so",
+    )
+    assert cell(0.49, 0.05) == (
+        "inconclusive",
+        "spread: worse by 0.010 m/s, within ± 0.050 m/s — seeds disagree; protocol: ours differs so",
+    )
+    assert cell(0.60, 0.01) == ("reproduced", "")
+    lone = Claim("T", "speed", "fig9-rsi-fsi", col, ("RSI",), 0.5, causes=(spread(),))
+    assert format_causes(lone, {"RSI": (0.4, 0.01, 3)}, "not reproduced", {}) == MISSING_CAUSE
+    with pytest.raises(ValueError, match="unknown cause kind"):
+        Cause("luck")
+    with pytest.raises(ValueError, match="says what differs"):
+        protocol("")
+
+
+def test_falls_are_counted_in_the_cause():
+    col, falls = "mean_speed_mps@uneven 2 cm", "falls@uneven 2 cm"
+    rows = [{"variant": "fast", "runs": 3, col: 0.41, falls: 5 / 3,
+             "std": {col: 0.03, falls: 1.5}, "episodes@uneven 2 cm": 9}]  # fmt: skip
+    results = {"tables7-9-robustness": (Path("x.json"), _results("tables7-9-robustness", rows))}
+    claim = next(c for c in paper_claims(HEIGHT) if c.text == "uneven, task fast: speed")
+    stats = claim_stats(claim, results)
+    text = verdict(claim, stats, claim_fell(claim, results))
+    assert text == "not reproduced (falls)"
+    cell = format_causes(claim, stats, text, results)
+    assert "ours worse: 5 of 9 evaluation episodes fell" in cell and "protocol: our policy" in cell
+
+
+def test_both_protocols_of_tables_8_to_10_are_on_the_page_each_labelled(tmp_path):
+    own, slopes = EXPERIMENTS["tables8-9-own-condition"], EXPERIMENTS["tables7-9-robustness"]
+    claims = [c for c in paper_claims(HEIGHT) + capable_claims() if c.source.startswith(
+        ("Table 8", "Table 9", "Table 10"))]  # fmt: skip
+    texts = {e: [c.text for c in claims if c.experiment == e] for e in (own.name, slopes.name)}
+    assert texts[own.name] and set(texts[own.name]) <= set(texts[slopes.name])
+    cols = [f"{m}@{c.label}" for c in own.conditions for m in own.metrics]
+    rows = []
+    for i, variant in enumerate(own.variants):
+        rows.append({"variant": variant.label, "runs": 3, **{k: 0.5 + i for k in cols},
+                     "std": {k: 0.01 for k in cols}, **{k: 0 for k in cols if k.startswith("falls")}})  # fmt: skip
+    results = _results(own.name, rows)
+    results["compute"] = {"backend": "local", "samples": 9 * 2_500_000, "train_wall_s": 4500.0,
+                          "eval_wall_s": 120.0, "runs": [{}] * 9}  # fmt: skip
+    path = tmp_path / "own.json"
+    path.write_text(json.dumps(results))
+    page = build_report(load_results([path]), HEIGHT)
+    lines = page.splitlines()
+    speed = [x for x in lines if x.startswith("| Table 8 | uneven, task fast: speed")]
+    assert len(speed) == 2
+    assert f"[{slopes.protocol}]" in speed[0] and "| not run |" in speed[0]
+    assert f"[{own.protocol}]" in speed[1] and "| **reproduced** |" in speed[1]  # 0.5 > 0.453
+    compute = next(x for x in lines if x.startswith(f"| {own.name} | 9 |"))
+    assert "| 22,500,000 | 75.0 | 2.0 | 5,000 | local |" in compute  # its own timing
+    assert f"| {slopes.name} | not run (6 planned) | 15,000,000 planned |" in page
+    table10 = [x for x in lines if x.startswith("| Uneven terrains |")]
+    assert len(table10) == 2 and own.protocol in table10[1] and "fast, uneven 2 cm" in table10[1]
+
+
+def test_report_reads_your_results_and_writes_where_you_ask(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    col = "mean_speed_mps@plain"
+    rows = [{"variant": "RSI", "runs": 3, col: 0.9, "std": {col: 0.01}},
+            {"variant": "FSI", "runs": 3, col: 0.1, "std": {col: 0.01}}]  # fmt: skip
+    mine = tmp_path / "runs" / "fig9-rsi-fsi" / "results.json"
+    mine.parent.mkdir(parents=True)
+    mine.write_text(json.dumps(_results("fig9-rsi-fsi", rows)))
+    assert main(["experiment", "report", "--out", "runs"]) == 0
+    page = (tmp_path / "runs" / "REPRODUCTION.md").read_text()  # beside the results, by default
+    assert not (tmp_path / "docs").exists()
+    listed = [x for x in page.splitlines() if x.startswith("| ") and "results.json" in x]
+    assert len(listed) == 1 and "`runs/fig9-rsi-fsi/results.json`" in listed[0]  # only yours
+    assert "RSI: 0.900 ± 0.010; FSI: 0.100 ± 0.010 m/s (n=3)" in page
+    out = tmp_path / "merged.md"
+    assert (
+        main(["experiment", "report", "--out", "runs", "--merge-shipped", "--page", str(out)]) == 0
+    )
+    merged = out.read_text()
+    assert "`docs/experiments/table4-symmetry.json`" in merged  # the shipped ones added
+    assert "`docs/experiments/fig9-rsi-fsi.json`" not in merged  # yours win for fig9
+    assert "RSI: 0.900 ± 0.010" in merged
+    capsys.readouterr()
+    assert main(["experiment", "report", "--out", "empty"]) == 2
+    err = capsys.readouterr().err
+    assert "--out empty: no results files" in err and "--merge-shipped" in err
+    assert main(["experiment", "report", "--shipped", "--merge-shipped"]) == 2
+    assert main(["experiment", "run", "fig9-rsi-fsi", "--shipped"]) == 2

@@ -10,6 +10,7 @@ table4-symmetry                   Table 4, Figs. 10, 12(a)        no / reference
 fig11-tracking-symmetry           Figs. 11, 12(b)                 tracking 0.313, 0.156 m/s, with/without
 table5-noise                      Table 5                         training noise 0 / 0.01
 tables7-9-robustness              Tables 7-9, Figs. 15-22         terrains and pushes
+tables8-9-own-condition           Tables 8-10, Figs. 17-22        each trained on its test condition
 straightness-heading-band         Fig. 13                         Eq. 22's heading band 20 / 10 deg
 ================================  ==============================  =====================================
 
@@ -17,7 +18,8 @@ See :mod:`lorm.experiments.registry` for every setting and :mod:`lorm.experiment
 output folder and the statistics over training seeds; :mod:`lorm.experiments.distributed` runs an
 experiment on a Ray cluster (``--backend ray``); :mod:`lorm.experiments.claims` holds the paper's
 claims and the verdict rule, and :mod:`lorm.experiments.report` writes docs/REPRODUCTION.md from
-the results files. Results measured here are in docs/RESULTS.md.
+the results files; :mod:`lorm.experiments.plan` states the runs of a grid and their time before
+``lorm experiment run all`` starts them. Results measured here are in docs/RESULTS.md.
 """
 
 from lorm.experiments.registry import EXPERIMENTS, Condition, Experiment, Variant

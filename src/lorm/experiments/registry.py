@@ -9,6 +9,33 @@ Variants and conditions are overrides of :class:`lorm.envs.config.LormConfig` fi
 :func:`dataclasses.replace`: a run's config is ``LormConfig()`` with :data:`TRAINING_DEFAULTS`, then
 the experiment's ``base``, then the variant's overrides; an evaluation condition starts from the
 trained config without its training noise and applies its own overrides.
+
+Constants (one table; their sources):
+
+=================  =========================  =================================================
+name               value                      source
+=================  =========================  =================================================
+PAPER_PUSHES       10 N fore-aft / 6 N side,  paper, "External force": 8 control steps in every
+                   8 steps every 200          200, "up to 10N from forward and back, or up to
+                                              6N from the left or right"
+UNEVEN_2CM         2 cm peak to peak, seed 0  paper, "Uneven terrain" (Fig. 17), Table 8; one
+                                              heightfield of lorm.terrain, trained and tested
+                                              on (as the paper's one Webots world)
+TRAINING_DEFAULTS  action noise sigma 0.01    paper, "Noise in training"
+ROBUSTNESS_STEPS   2,500,000 env steps        ours: the budget of a Tables 7-9 run
+MIN_SEEDS          3 training seeds           the verdict rule (lorm.experiments.claims.RULE):
+                                              fewer give "inconclusive"
+DEFAULT_SEEDS      0 1 2                      ours: the first MIN_SEEDS seeds, so that a plain
+                                              ``lorm experiment run NAME`` gives a verdict
+=================  =========================  =================================================
+
+Protocols. Where two experiments test the same claims in two ways, each names its ``protocol``
+(how its policies meet the conditions they are tested on) and the report labels their claims
+with it. ``tables7-9-robustness`` trains one policy per task on the slope series with the
+paper's pushes and tests it everywhere; ``tables8-9-own-condition`` trains each Table 8-9 policy
+on the condition it is tested on, as the paper's text suggests it did ("the velocity is limited
+to around 0.313 m/s during the training" of the slopes' policy: each environment's policy
+trained for it).
 """
 
 from __future__ import annotations
@@ -20,6 +47,13 @@ from lorm.envs.config import PushConfig, RewardWeights
 from lorm.terrain import TerrainConfig
 
 PAPER_PUSHES = PushConfig(force_x=10.0, force_y=6.0)  # "External force": 8 steps every 200
+UNEVEN_2CM = TerrainConfig("uneven", amplitude=0.02)  # Table 8's ground
+ROBUSTNESS_STEPS = 2_500_000  # env steps per run of the robustness experiments
+MIN_SEEDS = 3  # training seeds a verdict needs (lorm.experiments.claims.RULE)
+DEFAULT_SEEDS: tuple[int, ...] = tuple(range(MIN_SEEDS))  # lorm experiment run's --seeds
+SLOPES_PROTOCOL = "trained on the slope series with pushes, tested everywhere"
+OWN_CONDITION_PROTOCOL = "trained on the condition it is tested on"
+_OWN_CONDITIONS = ("plain", "uneven 2 cm", "pushes 10/6 N")  # tables8-9-own-condition's tests
 # Every training run starts from these env settings, as `lorm train` does: the paper trains with
 # Gaussian action noise sigma = 0.01 ("Noise in training").
 TRAINING_DEFAULTS: dict = {"action_noise_std": 0.01}
@@ -60,6 +94,9 @@ class Experiment:
     # Evaluation seeds when none are given (None: lorm.experiments.runner.EVAL_SEEDS); more where
     # the variants differ by less than three episodes can separate.
     eval_seeds: tuple[int, ...] | None = None
+    # How the policies meet the conditions they are tested on, where another experiment tests the
+    # same claims another way (the report labels their claims with it); "" for the others.
+    protocol: str = ""
 
 
 NO_PUSHES = PushConfig()
@@ -77,7 +114,7 @@ ROBUSTNESS_CONDITIONS: tuple[Condition, ...] = (
     _on("slope-up 0.1", TerrainConfig("slope-up", angle=0.1)),
     _on("slope-down 0.1", TerrainConfig("slope-down", angle=0.1)),
     _on("slopes 0.1", TerrainConfig("slopes", angle=0.1)),
-    _on("uneven 2 cm", TerrainConfig("uneven", amplitude=0.02)),
+    _on("uneven 2 cm", UNEVEN_2CM),
     _on("pushes 10/6 N", TerrainConfig("plain"), PAPER_PUSHES),
 )
 
@@ -223,7 +260,42 @@ EXPERIMENTS: dict[str, Experiment] = {
                 "max_heading_deviation_deg",
                 "falls",
             ),
-            total_steps=2_500_000,
+            total_steps=ROBUSTNESS_STEPS,
+            protocol=SLOPES_PROTOCOL,
+        ),
+        Experiment(
+            name="tables8-9-own-condition",
+            paper="Tables 8-10, Figs. 17-22",
+            question="Each Table 8-9 policy trained on the condition it is tested on: task fast "
+            "and task track 0.313 m/s on 2 cm uneven ground, task fast on plain ground under the "
+            "paper's pushes; each evaluated on plain, uneven ground and under the pushes.",
+            variants=(
+                Variant(
+                    "fast, uneven 2 cm",
+                    {"task": "fast", "terrain": UNEVEN_2CM},
+                    {"mean_speed_mps@uneven 2 cm": 0.453},
+                ),
+                Variant(
+                    "track 0.313 m/s, uneven 2 cm",
+                    {"task": "track", "target_speed": 0.313, "terrain": UNEVEN_2CM},
+                    {"mean_speed_mps@uneven 2 cm": 0.299, "tracking_accuracy@uneven 2 cm": 0.955},
+                ),
+                Variant(
+                    "fast, pushes 10/6 N",
+                    {"task": "fast", "pushes": PAPER_PUSHES},
+                    {"mean_speed_mps@pushes 10/6 N": 0.363},
+                ),
+            ),
+            conditions=tuple(c for c in ROBUSTNESS_CONDITIONS if c.label in _OWN_CONDITIONS),
+            metrics=(
+                "mean_speed_mps",
+                "tracking_accuracy",
+                "max_lateral_deviation_m",
+                "max_heading_deviation_deg",
+                "falls",
+            ),
+            total_steps=ROBUSTNESS_STEPS,  # the budget of tables7-9-robustness
+            protocol=OWN_CONDITION_PROTOCOL,
         ),
         Experiment(
             name="straightness-heading-band",

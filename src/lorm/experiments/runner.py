@@ -46,7 +46,7 @@ from lorm.experiments.jobs import (
     finished_steps,
     jsonable,
 )
-from lorm.experiments.registry import EXPERIMENTS, Experiment
+from lorm.experiments.registry import DEFAULT_SEEDS, EXPERIMENTS, Experiment
 from lorm.run_folder import (
     CONFIG,
     EVAL_CACHE,
@@ -312,7 +312,7 @@ def collect_run(job: RunJob, run_dir: Path) -> tuple[dict, list[dict]]:
 def run_experiment(
     name: str,
     out: Path | str,
-    seeds: Sequence[int] = (0,),
+    seeds: Sequence[int] = DEFAULT_SEEDS,
     total_steps: int | None = None,
     eval_seeds: Sequence[int] | None = None,
     eval_steps: int = EVAL_STEPS,
