@@ -86,6 +86,17 @@ def test_readme_is_a_front_door():
         assert f"(docs/guide/{page}.md)" in text, page
 
 
+def test_readme_links_resolve():
+    """Every relative link and picture of README.md names a file of the repository (the site's
+    build checks the docs/ pages' links; README.md is outside it)."""
+    text = README.read_text(encoding="utf-8")
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    local = [t for t in targets if not re.match(r"[a-z]+://", t)]
+    assert len(local) >= 10
+    missing = [t for t in local if not (ROOT / t).exists()]
+    assert not missing, missing
+
+
 @pytest.mark.parametrize("path", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_user_facing_page_names_no_issue_run_or_history(path):
     text = path.read_text(encoding="utf-8")
@@ -139,7 +150,8 @@ def test_every_documented_command_parses_and_checks(page, argv, monkeypatch):
         elif argv[0] == "experiment" and args.action in ("run", "table"):
             from lorm.experiments import EXPERIMENTS
 
-            assert args.name in EXPERIMENTS, f"{page}: unknown experiment {args.name}"
+            known = args.name in EXPERIMENTS or (args.action == "run" and args.name == "all")
+            assert known, f"{page}: unknown experiment {args.name}"
     except CliError as exc:
         pytest.fail(f"{page}: lorm {' '.join(argv)}: {exc}")
 
