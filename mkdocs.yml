@@ -55,5 +55,6 @@ nav:
       - Sources (FACTS): FACTS.md
       - The paper: PAPER.md
       - Servo models: SERVOS.md
+      - Darwin-OP hardware: HARDWARE.md
       - Environment throughput: BENCHMARKS-env.md
   - Lab notebook: notebook/index.md
