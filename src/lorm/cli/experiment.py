@@ -25,8 +25,10 @@ def run(args) -> None:
     if args.action == "list":
         if args.name is not None:
             raise CliError(f"lorm experiment list takes no NAME; got {args.name!r}")
+        from lorm.experiments.registry import DEFAULT_SEEDS
+
         for name, exp in EXPERIMENTS.items():
-            runs = len(exp.variants)
+            runs = len(exp.variants) * len(DEFAULT_SEEDS)  # what a plain `run NAME` trains
             seeds = f" Evaluation seeds {_seed_list(exp.eval_seeds)}." if exp.eval_seeds else ""
             print(f"{name:26s} {exp.paper:28s} {runs} runs x {exp.total_steps / 1e6:g}M steps: "
                   f"{exp.question}{seeds}")  # fmt: skip
