@@ -63,8 +63,10 @@ ACCEL_M_S2_PER_COUNT = 4.0 * GRAVITY / 512.0  # 0.0766 m/s² per count
 
 # --- Noise of the simulated sensors at RandomizationConfig.obs_noise = 1 -----------------------
 GYRO_NOISE_STD = 0.05  # [rad/s] white noise per reading (about one count)
-GYRO_BIAS_MAX = 0.1  # [rad/s] per-episode bias, U(-this, this) per axis (about 2 counts: what
-# remains after the framework's start-up zeroing, which accepts a zero whose SD is < 2 counts)
+GYRO_BIAS_MAX = 0.01  # [rad/s] per-episode bias, U(-this, this) per axis: what remains of the
+# framework's start-up zeroing, the mean of 100 readings whose SD is < 2 counts (docs/HARDWARE.md):
+# its standard error is < 0.2 count, 0.011 rad/s. (0.1 rad/s, two counts, turned a walk that holds
+# its gyro's heading by up to 5.7 °/s: 60° off in 10 s.)
 ACCEL_NOISE_STD = 0.2  # [m/s²] white noise per reading (about 2.6 counts)
 ACCEL_BIAS_MAX = 0.3  # [m/s²] per-episode bias, U(-this, this) per axis (about 4 counts)
 
