@@ -3,8 +3,6 @@
 # that is missing, a docstring mkdocstrings cannot read) fails the suite.
 site_name: lorm
 site_description: A simulated Darwin-OP humanoid learns to walk from, then faster than, a reference gait
-repo_url: https://github.com/lorm-project/lorm
-edit_uri: ""
 docs_dir: docs
 theme:
   name: mkdocs
