@@ -154,20 +154,28 @@ def chosen_loop(
     return (own or SpeedLoopConfig()) if asked else None
 
 
-def add_arguments(parser, what: str = "") -> None:
+def describe(loop: SpeedLoopConfig) -> str:
+    """A loop's settings in one phrase, with their units (``--help``, ``lorm eval``'s report)."""
+    sideways = (f"sideways integral k_i,y {loop.ki_y:g}/s up to ±{loop.limit_y:g} m/s"
+                if loop.ki_y else "no sideways integral (k_i,y 0)")  # fmt: skip
+    return (f"integral k_i {loop.ki:g}/s up to ±{loop.limit:g} m/s, proportional k_p "
+            f"{loop.kp:g} beyond ±{loop.deadband:g} m/s, {sideways}")  # fmt: skip
+
+
+def add_arguments(parser, what: str = "", shipped: str = "") -> None:
     """``--speed-loop`` / ``--no-speed-loop`` and ``--speed-loop-set NAME=VALUE ...`` on an
     argparse parser (``lorm eval``, ``lorm view``, ``lorm export``, bench/evaluate_walk.py);
-    read them back with :func:`chosen_loop` (``args.speed_loop``, ``args.speed_loop_set``)."""
+    read them back with :func:`chosen_loop` (``args.speed_loop``, ``args.speed_loop_set``).
+    ``shipped``: what the help says of the shipped policies' own loops (the default), e.g.
+    ``"the shipped walk's: ..."``."""
     import argparse
 
-    d = SpeedLoopConfig()
     parser.add_argument(
         "--speed-loop", action=argparse.BooleanOptionalAction, default=None,
-        help=f"commanded policies: {what or 'run the network'} in the speed loop "
-        f"(lorm.speed_loop: integral k_i {d.ki:g}/s up to ±{d.limit:g} m/s, proportional k_p "
-        f"{d.kp:g} beyond ±{d.deadband:g} m/s, sideways integral k_i,y {d.ki_y:g}/s up to "
-        f"±{d.limit_y:g} m/s), or not (--no-speed-loop) (default: as the policy file says; "
-        "none from a run)",
+        help=f"commanded policies: {what or 'run the network'} in a speed loop (lorm.speed_loop), "
+        "or not (--no-speed-loop) (default: the loop the policy file names"
+        f"{'; ' + shipped if shipped else ''}; none from a run). --speed-loop where the file "
+        f"names none: the defaults, {describe(SpeedLoopConfig())}",
     )  # fmt: skip
 
     def setting(item):

@@ -110,21 +110,6 @@ def print_json(obj) -> None:
     print(json.dumps(obj, indent=2))
 
 
-def metrics_text(m: dict) -> str:
-    """One metric a line, numbers to 4 significant digits, a missing value as '-'."""
-
-    def show(v) -> str:
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return f"{v:.4g}"
-        if isinstance(v, list | tuple):
-            return "[" + ", ".join(show(x) for x in v) + "]"
-        return str(v)
-
-    return "\n".join(f"{k:28s} {show(v)}" for k, v in m.items())
-
-
 def servo_option(p, default: str | None = "webots", given: str | None = None) -> None:
     given = given or f"default {default}"  # what an absent --servo means
     p.add_argument(

@@ -11,7 +11,6 @@ from lorm.cli.common import (
     SEED,
     STEPS,
     CliError,
-    metrics_text,
     option_name,
     out_dir,
     out_file,
@@ -26,6 +25,7 @@ from lorm.cli.options import (
     policy_eval_config,
     speed_loop_arg,
 )
+from lorm.evaluation.text import format_metrics
 from lorm.experiments.runner import EVAL_STEPS
 
 
@@ -101,7 +101,7 @@ def evaluate_policy_cli(args):
         print(f"lorm: warning: {policy.name} was not trained with: {'; '.join(unseen)}",
               file=sys.stderr)  # fmt: skip
     with tqdm(total=args.steps, desc=f"eval {policy.name}", unit="step", file=sys.stderr,
-              disable=None, leave=False, dynamic_ncols=True) as bar:  # fmt: skip
+              disable=not sys.stderr.isatty(), leave=False, dynamic_ncols=True) as bar:  # fmt: skip
         rollout, summary = run_episode(
             policy, env_cfg, steps=args.steps, seed=args.seed, label=policy.name,
             progress=lambda k: bar.update(1), speed_loop=loop,
@@ -116,7 +116,7 @@ def evaluate_policy_cli(args):
 def run(args) -> None:
     _check_outputs(args)
     rollout, metrics, env_cfg = evaluate_policy_cli(args)
-    print_json(metrics) if args.json else print(metrics_text(metrics))
+    print_json(metrics) if args.json else print(format_metrics(metrics))
     if args.save_rollout:
         rollout.save(args.save_rollout)
         print(f"wrote {args.save_rollout}", file=sys.stderr)

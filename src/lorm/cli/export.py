@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from lorm.cli.common import SEED, CliError, integer, out_file
+from lorm.cli.options import add_speed_loop_args
 
 
 def run(args) -> None:
@@ -130,8 +131,6 @@ def register(sub) -> None:
         "--candidates", type=integer(1, 1000), default=4,
         help="last checkpoints compared, in [1, 1000] (default %(default)s)",
     )  # fmt: skip
-    from lorm.speed_loop import add_arguments
-
-    add_arguments(p, "the file --out writes runs its network, wherever it is evaluated, viewed "
-                  "or exported to the robot,")  # fmt: skip
+    add_speed_loop_args(p, "the file --out writes runs its network, wherever it is evaluated, "
+                        "viewed or exported to the robot,")  # fmt: skip
     p.set_defaults(func=run)

@@ -413,10 +413,28 @@ def robot_changes(args, trained) -> dict:
     return {} if only_noise else {"randomization": RandomizationConfig(**terms)}
 
 
-def add_speed_loop_args(p) -> None:
+def shipped_loops() -> str:
+    """The speed loops the shipped policies' files name, for ``--help``: "the shipped walk's:
+    integral k_i 0.3/s ..." (read from their metadata, so the help says what they run)."""
+    import json
+
+    from lorm.policies import shipped_policies
+    from lorm.speed_loop import describe, loop_from_metadata
+
+    parts = []
+    for name, path in shipped_policies().items():
+        loop = loop_from_metadata(json.loads(path.with_suffix(".json").read_text()))
+        if loop is not None:
+            parts.append(f"the shipped {name}'s: {describe(loop)}")
+    return "; ".join(parts)
+
+
+def add_speed_loop_args(p, what: str = "") -> None:
+    """--speed-loop / --no-speed-loop and --speed-loop-set (:func:`lorm.speed_loop.add_arguments`),
+    the help naming the shipped policies' own loops."""
     from lorm.speed_loop import add_arguments
 
-    add_arguments(p)
+    add_arguments(p, what, shipped=shipped_loops())
 
 
 def speed_loop_arg(args, policy):

@@ -3,8 +3,28 @@
 from __future__ import annotations
 
 import json
+import re
+from pathlib import Path
 
 from lorm.cli.common import print_json
+
+# The exports of examples/rebuild-policies.sh that shipped policies were fine-tuned from (its
+# header lists them; tests/test_output.py checks this table against it): paths that exist only
+# where the script ran, shown to a user by the stage that makes them.
+REBUILD_STAGES = {
+    "runs/walk-base/selected-wc.zip": "stage 1 of examples/rebuild-policies.sh walk",
+    "runs/walk/selected-wc.zip": "stage 2 of examples/rebuild-policies.sh walk",
+    "runs/push-walk/selected-wc.zip": "stage 3 of examples/rebuild-policies.sh walk",
+}
+_PATH = re.compile(r"(?<!\S)\S*/(\S+)\.zip\b")  # another build machine's policy file
+
+
+def readable(text: str) -> str:
+    """A shipped policy's description with the build machine's paths replaced: a stage of
+    examples/rebuild-policies.sh by its stage, any other path by the file's name."""
+    for path, stage in REBUILD_STAGES.items():
+        text = text.replace(path, stage)
+    return _PATH.sub(lambda m: f"its build's {Path(m.group(0)).parent.name}/{m.group(1)}", text)
 
 
 def run(args) -> None:
@@ -26,7 +46,7 @@ def run(args) -> None:
             "path": str(path),
             "task": meta["env_config"]["task"],
             "steps": meta["train"].get("steps"),
-            "description": meta.get("description", ""),
+            "description": readable(meta.get("description", "")),
             "provenance": meta.get("provenance"),
             "selection": meta.get("selection"),
             "speed_loop": meta.get("speed_loop"),  # the loop its network runs in (lorm.speed_loop)

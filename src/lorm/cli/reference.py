@@ -10,7 +10,6 @@ from lorm.cli.common import (
     CONTROL_STEPS,
     STEPS,
     CliError,
-    metrics_text,
     option_name,
     out_dir,
     out_file,
@@ -18,6 +17,7 @@ from lorm.cli.common import (
     servo_option,
 )
 from lorm.cli.options import add_terrain_args, terrain_from_args
+from lorm.evaluation.text import format_metrics
 from lorm.experiments.runner import EVAL_STEPS
 
 
@@ -35,9 +35,11 @@ def run(args) -> None:
     elif args.action == "build-grid":
         from lorm.reference.commanded import grid_path, record_reference_grid
 
-        grid = record_reference_grid(
-            args.servo, progress=lambda i, n: print(f"cycle {i}/{n}", end="\r", file=sys.stderr)
-        )
+        def progress(i: int, n: int) -> None:  # a counter only on a terminal
+            if sys.stderr.isatty():
+                print(f"cycle {i}/{n}", end="\r", file=sys.stderr)
+
+        grid = record_reference_grid(args.servo, progress=progress)
         out = grid.save(Path(args.out) if args.out else grid_path(args.servo))
         print(f"wrote {out} ({grid.states.shape[0] * grid.states.shape[1] * grid.states.shape[2]} "
               f"cycles, robot checksum {grid.metadata['robot_checksum']})")  # fmt: skip
@@ -54,7 +56,7 @@ def run(args) -> None:
         metrics = compute_metrics(rollout)
         metrics["policy"] = "reference"
         metrics["servo"] = args.servo
-        print_json(metrics) if args.json else print(metrics_text(metrics))
+        print_json(metrics) if args.json else print(format_metrics(metrics))
         if args.plots:
             from lorm.viz.plots import write_all_plots
 

@@ -36,7 +36,37 @@ def run(args) -> None:
         env_cfg, cfg, Path(args.out), resume=args.resume, quiet=args.quiet, command=sys.argv,
         clean=args.overwrite,
     )  # fmt: skip
-    print(f"policy written to {out}")
+    print(summary_line(out))
+
+
+def _duration(seconds: float) -> str:
+    minutes, secs = divmod(round(seconds), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min" if hours else f"{minutes} min {secs:02d} s"
+
+
+def summary_line(policy: Path) -> str:
+    """``lorm train``'s last line, on stdout with or without a terminal: where the policy is,
+    and from the run's learning curve (progress.csv, :mod:`lorm.run_folder`) its samples, the
+    training wall-clock, and the final forward speed [m/s] and episode reward (means over the
+    last 100 episodes, ``-`` before the first episode ended)."""
+    import math
+
+    from lorm.run_folder import read_progress
+
+    rows = read_progress(policy.parent)
+    if not rows:
+        return f"policy written to {policy}"
+    last = rows[-1]
+
+    def shown(key: str, fmt: str) -> str:
+        value = last[key]
+        return "-" if math.isnan(value) else format(value, fmt)
+
+    return (f"policy written to {policy}: {int(last['steps']):,} samples in "
+            f"{_duration(last['wall_s'])} of training; final forward speed "
+            f"{shown('forward_speed_mps', '.3f')} m/s, episode reward {shown('ep_rew_mean', '.1f')}"
+            )  # fmt: skip
 
 
 def train_configs(args):

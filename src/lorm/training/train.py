@@ -402,7 +402,7 @@ class ProgressCallback(BaseCallback):
         self.venv.unwrapped.set_curriculum_steps(self.num_timesteps)
 
     def _on_training_start(self) -> None:
-        if not self.quiet:
+        if not self.quiet and sys.stderr.isatty():  # a bar only on a terminal
             from tqdm import tqdm
 
             self.bar = tqdm(

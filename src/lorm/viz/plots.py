@@ -85,7 +85,8 @@ def push_windows(push_force: np.ndarray, tol_n: float = 1e-9) -> list[tuple[int,
 
 
 def plot_position_orientation(rollout: Rollout, out: str | os.PathLike) -> Path:
-    """Paper Fig. 13: (A) position x, y (m) over time and the x-y path; (B) Euler angles (deg).
+    """Paper Fig. 13: (A) position, as (A1) x, y (m) over time and (A2) the x-y path; (B) Euler
+    angles (deg).
 
     Positions are in the start frame (x forward, y lateral, m). Yaw is relative to the start yaw
     (the paper's "deviation from the expected direction"), unwrapped; roll and pitch are absolute.
@@ -100,14 +101,14 @@ def plot_position_orientation(rollout: Rollout, out: str | os.PathLike) -> Path:
     ax.plot(t, pos[:, 0], label="x (forward)")
     ax.plot(t, pos[:, 1], label="y (lateral)")
     _mark_fall(ax, rollout)
-    ax.set(xlabel="time (s)", ylabel="position (m)", title="(A) position over time")
+    ax.set(xlabel="time (s)", ylabel="position (m)", title="(A1) position over time")
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax = fig.add_subplot(grid[0, 1])
     ax.plot(pos[:, 0], pos[:, 1], color="C2")
     ax.plot(pos[0, 0], pos[0, 1], "go", label="start")
     ax.plot(pos[-1, 0], pos[-1, 1], "rs", label="end")
-    ax.set(xlabel="x forward (m)", ylabel="y lateral (m)", title="(A) path in the start frame")
+    ax.set(xlabel="x forward (m)", ylabel="y lateral (m)", title="(A2) path in the start frame")
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax = fig.add_subplot(grid[1, :])
@@ -334,17 +335,18 @@ def write_all_plots(
 ) -> list[Path]:
     """Write the plots that make sense for ``rollout`` into ``out_dir``; return their paths.
 
-    Always: ``position_orientation.png`` (Fig. 13), ``speed.png`` (Fig. 14), ``ankles.png``
-    (Fig. 20); ``push_response.png`` (Figs. 21-22) only when the rollout has pushes;
-    ``command_tracking.png`` only when it has a command. ``prefix`` is
+    Always: ``position_orientation.png`` (Fig. 13) and ``ankles.png`` (Fig. 20); the speed
+    plot of the rollout's task: ``speed.png`` (Fig. 14, the speed along the start heading) for a
+    straight walk, ``command_tracking.png`` (commanded against measured body-frame velocities)
+    for a rollout with a command, where the start heading means nothing once it turns;
+    ``push_response.png`` (Figs. 21-22) only when the rollout has pushes. ``prefix`` is
     prepended to each file name.
     """
     out_dir = Path(out_dir)
-    paths = [
-        plot_position_orientation(rollout, out_dir / f"{prefix}position_orientation.png"),
-        plot_speed(rollout, out_dir / f"{prefix}speed.png"),
-        plot_ankles(rollout, out_dir / f"{prefix}ankles.png", terrain_height_fn),
-    ]
+    paths = [plot_position_orientation(rollout, out_dir / f"{prefix}position_orientation.png")]
+    if rollout.command is None:
+        paths.append(plot_speed(rollout, out_dir / f"{prefix}speed.png"))
+    paths.append(plot_ankles(rollout, out_dir / f"{prefix}ankles.png", terrain_height_fn))
     if push_windows(rollout.push_force):
         paths.append(plot_push_response(rollout, out_dir / f"{prefix}push_response.png"))
     if rollout.command is not None:

@@ -16,9 +16,13 @@ What is stepped: :class:`PolicyScene` runs the policy in the project's own
 ``lorm eval --seed S`` measures (until the command is changed live). With ``reference=True`` a
 second robot (translucent, named ``ref_*``) walks the open-loop reference gait beside it: a second
 ``LormBatch`` on the same config stepped with :func:`lorm.evaluation.runner.zero_policy`
-(a = â, the recorded reference cycle replayed without feedback). It walks ``REFERENCE_OFFSET`` m
-to the left where the ground there is the same, and over the policy's robot otherwise (uneven
-ground). A fallen robot lies still for ``FALL_HOLD_S`` s, then starts again with the same seed:
+(a = â, the recorded reference cycle replayed without feedback). It is drawn ``REFERENCE_OFFSET``
+m to the left where the ground there is the same, and over the policy's robot otherwise (uneven
+ground); and since it walks far slower (0.09 m/s against the policy's 0.3-0.8) it is drawn beside
+the policy's robot every frame, moved along x to the policy's torso (its height changed by the
+ground's between the two places), so that the camera, which follows the policy's robot, keeps
+both in the picture. How far the reference itself has walked is in the status window
+(``reference_x_m``). A fallen robot lies still for ``FALL_HOLD_S`` s, then starts again with the same seed:
 the policy's restarts the episode, the reference's only itself. :class:`RolloutScene` replays a recorded :class:`lorm.evaluation.rollout.Rollout` (e.g.
 ``lorm eval --save-rollout FILE.npz``) in a loop.
 
@@ -141,6 +145,7 @@ class PolicyScene:
             self.config.terrain, self.config.servo, self.config.timestep, reference
         )
         self.offset = reference_offset(terrain) if reference else 0.0
+        self.terrain = terrain
         self.nq = self.sim.model.nq
         self.qpos = np.zeros(self.model.nq)
         self.commanded = self.sim.commanded
@@ -176,9 +181,12 @@ class PolicyScene:
 
     def _update_qpos(self) -> None:
         self.qpos[: self.nq] = self.sim.qpos[0]
-        if self.ref is not None:
-            self.qpos[self.nq :] = self.ref.qpos[0]
-            self.qpos[self.nq + 1] += self.offset
+        if self.ref is not None:  # beside the policy's robot: its x, REFERENCE_OFFSET to the left
+            ref = self.ref.qpos[0].copy()
+            x, y = self.sim.qpos[0, 0], ref[1] + self.offset
+            ground = self.terrain.height(np.array([x, ref[0]]), np.array([y, ref[1]]))
+            ref[0], ref[1], ref[2] = x, y, ref[2] + ground[0] - ground[1]
+            self.qpos[self.nq :] = ref
 
     def step(self) -> None:
         """One control step of each robot; a robot fallen ``FALL_HOLD_S`` s ago restarts (the
