@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
 
 import env_throughput  # noqa: E402
 
@@ -61,29 +62,68 @@ def test_last_line_is_the_json_summary(capsys):
     assert any("bit-identical: True" in line for line in lines)
 
 
-def test_train_throughput_trains_both_trees_and_compares_them(capsys):
+def test_train_throughput_trains_both_trees_and_compares_them(capsys, monkeypatch):
     """Each round trains the working tree's code and the revision's, one process each; the JSON
-    says how fast each was and whether they trained the same networks."""
+    says how fast each was and whether they trained the same networks: true for a revision with
+    this tree's code (whatever HEAD holds while others edit), false for one whose recipe trains
+    another seed."""
+    import shutil
+
     import train_throughput
 
-    train_throughput.main(["--samples", "4096", "--rounds", "1", "--against", "HEAD"])
-    lines = capsys.readouterr().out.strip().splitlines()
-    summary = json.loads(lines[-1])
-    assert set(summary["samples_per_s"]) == {"this tree", "HEAD"}
-    assert all(v > 0 for v in summary["samples_per_s"].values()) and summary["ratio"] > 0
-    assert isinstance(summary["same_networks"], bool) and len(summary["commit"]) == 40
-    assert sum(line.startswith("round 1:") for line in lines) == 2
+    def revision_tree(seed: int | None):
+        """extract() for a revision whose code is this tree's (so it must train the same
+        networks), its examples/walk.toml's training seed set to ``seed`` if given (then not)."""
+
+        def extract(commit, into):
+            for part in ("src", "examples"):
+                ignore = shutil.ignore_patterns("__pycache__")
+                shutil.copytree(ROOT / part, into / part, ignore=ignore)
+            if seed is not None:
+                walk = into / "examples" / "walk.toml"
+                text = walk.read_text()
+                assert text.count("\n[train]\n") == 1
+                walk.write_text(text.replace("\n[train]\n", f"\n[train]\nseed = {seed}\n"))
+            return into
+
+        return extract
+
+    for seed, same in ((None, True), (12345, False)):
+        monkeypatch.setattr(train_throughput, "extract", revision_tree(seed))
+        train_throughput.main(["--samples", "4096", "--rounds", "1", "--against", "HEAD"])
+        lines = capsys.readouterr().out.strip().splitlines()
+        summary = json.loads(lines[-1])
+        assert set(summary["samples_per_s"]) == {"this tree", "HEAD"}
+        assert all(v > 0 for v in summary["samples_per_s"].values()) and summary["ratio"] > 0
+        assert summary["same_networks"] is same, seed
+        assert len(summary["commit"]) == 40
+        assert sum(line.startswith("round 1:") for line in lines) == 2
 
 
-def test_push_resistance_runs_pushed_episodes(tiny_policy):
+def test_push_resistance_runs_pushed_episodes():
+    """The shipped track-push (trained under pushes, 0.313 m/s) over 120 steps from two starts,
+    one 4-step push at step 100 (PushConfig's start): 2 N is nothing to it (no fall, its speed);
+    60 N (0.128 s: 7.7 N s, 2.6 m/s on its 2.93 kg) topples it from both starts in every direction,
+    and before it falls a push forward carries it faster than walking, a push back slower
+    (measured 0.383 and 0.173 m/s against 0.318 unpushed)."""
     import push_resistance
 
     from lorm.policies import load_policy
 
-    policy = load_policy(tiny_policy)
-    result = push_resistance.withstands(policy, (2.0, 0.0), seeds=[0, 1], steps=120, duration=4)
-    assert set(result) == {"falls", "mean_speed_mps"}
-    assert 0 <= result["falls"] <= 2 and np.isfinite(result["mean_speed_mps"])
+    policy = load_policy("track-push")
+
+    def run(fx: float, fy: float) -> dict:
+        return push_resistance.withstands(policy, (fx, fy), seeds=[0, 1], steps=120, duration=4)
+
+    calm, light = run(0.0, 0.0), run(2.0, 0.0)
+    assert set(calm) == {"falls", "mean_speed_mps"}
+    assert calm["falls"] == light["falls"] == 0
+    assert calm["mean_speed_mps"] == pytest.approx(0.313, rel=0.1)
+    assert light["mean_speed_mps"] == pytest.approx(calm["mean_speed_mps"], rel=0.05)
+    ahead, back, side = run(60.0, 0.0), run(-60.0, 0.0), run(0.0, -60.0)
+    assert ahead["falls"] == back["falls"] == side["falls"] == 2
+    assert back["mean_speed_mps"] < calm["mean_speed_mps"] - 0.05
+    assert ahead["mean_speed_mps"] > calm["mean_speed_mps"] + 0.03
 
 
 def test_push_resistance_lists_the_falls_at_every_force(tiny_policy, capsys):
