@@ -87,9 +87,9 @@ def _run_side_by_side(policy, controller, steps=150, seed=3):
 
 
 def test_controller_from_raw_readings_gives_the_envs_targets(robot_policy):
-    from lorm.controller import Controller
+    from lorm.export_onnx import controller_for
 
-    controller = Controller.from_policy(robot_policy.path)
+    controller = controller_for(robot_policy.path)
     assert controller.observation == "robot"
     worst_t, worst_o = _run_side_by_side(robot_policy, controller)
     # The same float32 actor input (up to the float32 rounding of each entry) and the same
@@ -115,9 +115,9 @@ def test_onnx_export_of_a_robot_walk_keeps_the_actor_alone(robot_policy, tmp_pat
 
 
 def test_step_raw_refuses_a_policy_on_the_papers_state():
-    from lorm.controller import Controller
+    from lorm.export_onnx import controller_for
 
-    controller = Controller.from_policy("fast-plain")
+    controller = controller_for("fast-plain")
     assert controller.observation == "paper"
     with pytest.raises(ValueError, match="observation 'robot'"):
         controller.step_raw(np.full(20, 2048), [512] * 3, [512, 512, 640], (0.3, 0, 0))

@@ -119,7 +119,7 @@ class _OrtNetwork:
 class _NumpyNetwork:
     def __init__(self, path: Path | None, meta: dict, arrays: dict | None = None):
         self.activations = meta["weights"]["activations"]
-        if arrays is not None:  # in memory (Controller.from_policy)
+        if arrays is not None:  # in memory (Controller.from_memory)
             self.arrays = arrays
             return
         npz = path.parent / meta["weights"]["file"]
@@ -174,32 +174,15 @@ class Controller:
         self._setup(network, phase, speed_loop)
 
     @classmethod
-    def from_policy(
-        cls,
-        policy: str | Path,
-        phase: int = 0,
+    def from_memory(
+        cls, path: Path | str, meta: dict, arrays: dict, phase: int = 0,
         speed_loop: SpeedLoopConfig | None | str = FROM_EXPORT,
-    ) -> Controller:
-        """A controller for anything ``lorm eval`` takes: an ``.onnx`` export (no torch needed),
-        or a shipped name, ``.zip`` or run folder, whose actor runs in numpy from its weights
-        (loading it needs torch; the network is the export's, lorm.export_onnx)."""
-        if str(policy).endswith(".onnx"):
-            return cls(policy, phase=phase, speed_loop=speed_loop)
-        import dataclasses
-
-        from lorm.envs.core import LormBatch
-        from lorm.export_onnx import robot_metadata, weight_arrays
-        from lorm.policies import load_policy
-
-        loaded = load_policy(str(policy))
-        arrays, activations = weight_arrays(loaded)
-        sim = LormBatch(dataclasses.replace(loaded.env_config, seed=0), num_envs=1)
+    ) -> Controller:  # fmt: skip
+        """A controller from an export's metadata and numpy weights held in memory (no files):
+        :func:`lorm.export_onnx.controller_for` builds them from a trained policy."""
         self = cls.__new__(cls)
-        self.path = Path(loaded.path)
-        self.meta = {**robot_metadata(loaded, sim), "speed_loop": loaded.meta.get("speed_loop"),
-                     "weights": {"activations": activations}}  # fmt: skip
-        self.backend = "numpy"
-        self._setup(_NumpyNetwork(None, self.meta, arrays), phase, speed_loop)
+        self.path, self.meta, self.backend = Path(path), meta, "numpy"
+        self._setup(_NumpyNetwork(None, meta, arrays), phase, speed_loop)
         return self
 
     def _setup(self, network, phase: int, speed_loop) -> None:

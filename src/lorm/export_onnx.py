@@ -315,6 +315,23 @@ def robot_metadata(policy: Policy, sim: LormBatch) -> dict:
     }  # fmt: skip
 
 
+def controller_for(policy, phase: int = 0, speed_loop="export"):
+    """A :class:`lorm.controller.Controller` for anything ``lorm eval`` takes: an ``.onnx`` export
+    as it is (no torch needed), or a shipped name, ``.zip`` or run folder, whose actor runs in
+    numpy from the weights and metadata an export would write (loading it needs torch)."""
+    from lorm.controller import Controller
+    from lorm.policies import load_policy
+
+    if str(policy).endswith(".onnx"):
+        return Controller(policy, phase=phase, speed_loop=speed_loop)
+    loaded = load_policy(str(policy))
+    arrays, activations = weight_arrays(loaded)
+    sim = LormBatch(dataclasses.replace(loaded.env_config, seed=0), num_envs=1, nthread=1)
+    meta = {**robot_metadata(loaded, sim), "speed_loop": loaded.meta.get("speed_loop"),
+            "weights": {"activations": activations}}  # fmt: skip
+    return Controller.from_memory(loaded.path, meta, arrays, phase, speed_loop)
+
+
 # --- export --------------------------------------------------------------------------------------
 def export_onnx(policy: Policy, out_path: Path | str, check_obs: np.ndarray | None = None) -> dict:
     """Write ``out_path`` (.onnx) with its ``.npz`` and ``.json`` beside it; returns the metadata.

@@ -53,6 +53,16 @@ def _positive(name: str):
     return parse
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1; got {text!r}")
+    return value
+
+
 def _tilt(text: str) -> float:
     try:
         value = float(text)
@@ -100,7 +110,8 @@ def register(subparsers) -> argparse.ArgumentParser:
 
     robot = subparsers.add_parser(
         "robot", help="run a policy on a Darwin-OP over its Dynamixel bus, check the bus, or "
-        "simulate a robot on a pseudo-terminal", description=__doc__.split("\n\n")[0],
+        "simulate a robot on a pseudo-terminal", description="Run a lorm controller on a Darwin-OP over its Dynamixel bus, check the bus, "
+        "or simulate a Darwin-OP on a pseudo-terminal (docs/HARDWARE.md).",
     )  # fmt: skip
     sub = robot.add_subparsers(dest="robot_command", required=True, metavar="COMMAND")
 
@@ -122,7 +133,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     cmd.add_argument(
         "--command-schedule",
         metavar="FILE",
-        help="rows t v_x v_y ω_z (s, m/s, m/s, rad/s), as lorm eval takes them",
+        help="rows t v_x v_y ω_z (s, m/s, m/s, rad/s), as lorm eval takes them (default: none)",
     )
     cmd.add_argument("--keyboard", action="store_true",
                      help="steer from the terminal: w/s v_x ±0.05, a/d v_y ±0.025, q/e ω_z ±0.1, "
@@ -131,7 +142,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         "--seconds",
         type=_positive("--seconds"),
         metavar="S",
-        help="end the run (with the safe stop) after S seconds of walking",
+        help="end the run (with the safe stop) after S seconds of walking (default: run until a stop)",
     )
     run.add_argument("--log", metavar="FILE.jsonl", help="the run's log (default "
                      "robot-run-<UTC time>.jsonl)")  # fmt: skip
@@ -148,6 +159,13 @@ def register(subparsers) -> argparse.ArgumentParser:
         default=10.5,
         metavar="V",
         help="stop when the battery stays below V for 0.5 s (default 10.5)",
+    )
+    run.add_argument(
+        "--overrun-steps",
+        type=_count,
+        default=5,
+        metavar="N",
+        help="stop when N steps in a row finish past the next step's deadline (default 5)",
     )
     stop = run.add_mutually_exclusive_group()
     stop.add_argument(
@@ -194,7 +212,7 @@ def _policy_metadata(policy: str) -> dict | None:
 def load_controller(policy: str):
     """The controller of ``policy``, refused (UsageError) unless it observes what a robot
     measures (``observation == "robot"``)."""
-    from lorm.controller import Controller
+    from lorm.export_onnx import controller_for
 
     def refuse(observation) -> None:
         if observation != "robot":
@@ -208,7 +226,7 @@ def load_controller(policy: str):
             meta = _policy_metadata(policy)
             if meta is not None:
                 refuse(meta.get("env_config", {}).get("observation", "paper"))
-        ctrl = Controller.from_policy(policy)
+        ctrl = controller_for(policy)
     except (FileNotFoundError, ValueError, KeyError) as exc:
         if isinstance(exc, UsageError):
             raise
@@ -388,6 +406,7 @@ def cmd_run(args) -> None:
         raise
     options = RunOptions(seconds=args.seconds, tilt_limit_deg=args.tilt_limit,
                          min_voltage=args.min_voltage, torque_off_at_stop=args.torque_off,
+                         overrun_steps=args.overrun_steps,
                          p_gain=policy_p_gain(controller))  # fmt: skip
     find_cm730(bus)
     if args.keyboard:
