@@ -64,6 +64,38 @@ def test_eval_with_pushes_and_tracking(tiny_policy, capsys):
     assert m["target_speed_mps"] == 0.156 and m["tracking_accuracy"] is not None
 
 
+def test_eval_push_acts_on_the_robot(tmp_path, capsys):
+    """`--push 5 0 --push-fixed` pushes the torso with exactly 5 N forward for 8 steps from step
+    100 (PushConfig: start 100, duration 8), nothing else: the saved rollout's force rows 101-108
+    (row k + 1 is step k) and only those, and the pushed track-push walks further than unpushed
+    (5 N x 8 x 32 ms = 1.28 N s on 2.93 kg: 0.44 m/s at the push's end; measured +0.11 m over
+    120 steps). `--push 5 0` alone draws one fore-aft force of at most 5 N for the same steps."""
+    import numpy as np
+
+    from lorm.evaluation.rollout import Rollout
+
+    def run(*push: str) -> tuple[dict, np.ndarray]:
+        out = tmp_path / f"r{len(push)}.npz"
+        argv = ["eval", "track-push", "--steps", "120", "--json", *push, "--save-rollout", str(out)]
+        assert main(argv) == 0
+        return _json_out(capsys), Rollout.load(out).push_force
+
+    calm, no_force = run()
+    fixed, force = run("--push", "5", "0", "--push-fixed")
+    drawn, random_force = run("--push", "5", "0")
+    assert not no_force.any()
+    pushed = np.flatnonzero(np.abs(force).sum(axis=1))
+    assert pushed.tolist() == list(range(101, 109))
+    np.testing.assert_array_equal(force[pushed], np.tile([5.0, 0.0, 0.0], (8, 1)))
+    assert fixed["forward_distance_m"] > calm["forward_distance_m"] + 0.05
+    assert not (calm["fell"] or fixed["fell"])
+    pushed = np.flatnonzero(np.abs(random_force).sum(axis=1))
+    assert pushed.tolist() == list(range(101, 109))
+    fx = random_force[101, 0]
+    assert 0 < abs(fx) <= 5.0 and np.all(random_force[pushed] == [fx, 0.0, 0.0])
+    assert drawn["forward_distance_m"] != calm["forward_distance_m"]
+
+
 @pytest.mark.parametrize(
     "argv, message",
     [
