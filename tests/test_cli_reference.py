@@ -9,16 +9,16 @@ import pytest
 from lorm.cli import build_parser
 from lorm.cli_reference import (
     REGENERATE,
+    command_tree,
     documented_actions,
     help_text,
     needs_default,
     render,
-    subcommands,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
 PARSER = build_parser()
-COMMANDS = subcommands(PARSER)
+COMMANDS = command_tree(PARSER)  # lorm robot run too
 
 
 def test_docs_cli_md_is_up_to_date():

@@ -23,6 +23,19 @@ def subcommands(parser: argparse.ArgumentParser) -> dict[str, tuple[argparse.Arg
     return {name: (p, helps.get(name) or "") for name, p in sub.choices.items()}
 
 
+def command_tree(
+    parser: argparse.ArgumentParser, prefix: str = ""
+) -> dict[str, tuple[argparse.ArgumentParser, str]]:
+    """:func:`subcommands` and, after a command that has its own (``lorm robot run``), those,
+    named with the command's words: ``"robot run"``."""
+    out = {}
+    for name, (sub, text) in subcommands(parser).items():
+        out[prefix + name] = (sub, text)
+        if any(isinstance(a, argparse._SubParsersAction) for a in sub._actions):
+            out.update(command_tree(sub, f"{prefix}{name} "))
+    return out
+
+
 def documented_actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
     """The arguments of a (sub)command, without -h/--help and the subcommand choice itself."""
     return [
@@ -92,7 +105,6 @@ def render(parser: argparse.ArgumentParser | None = None) -> str:
         from lorm.cli import build_parser
 
         parser = build_parser()
-    commands = subcommands(parser)
     lines = [
         "# `lorm` command-line reference",
         "",
@@ -110,14 +122,9 @@ def render(parser: argparse.ArgumentParser | None = None) -> str:
         "",
         *_table(parser),
         "",
-        "| command | what it does |",
-        "|---|---|",
-        *(
-            f"| [`lorm {name}`](#lorm-{name}) | {_cell(text)} |"
-            for name, (_, text) in commands.items()
-        ),
+        *_links(parser),
     ]
-    for name, (sub, text) in commands.items():
+    for name, (sub, text) in command_tree(parser).items():
         lines += [
             "",
             f"## lorm {name}",
@@ -128,9 +135,21 @@ def render(parser: argparse.ArgumentParser | None = None) -> str:
             _usage(sub),
             "```",
             "",
-            *_table(sub),
+            *(_table(sub) if documented_actions(sub) else _links(sub, f"{name} ")),
         ]
     return "\n".join(lines) + "\n"
+
+
+def _links(parser: argparse.ArgumentParser, prefix: str = "") -> list[str]:
+    """The table of a parser's subcommands, each linked to its section."""
+    return [
+        "| command | what it does |",
+        "|---|---|",
+        *(
+            f"| [`lorm {prefix}{name}`](#lorm-{(prefix + name).replace(' ', '-')}) | {_cell(text)} |"
+            for name, (_, text) in subcommands(parser).items()
+        ),
+    ]
 
 
 if __name__ == "__main__":
