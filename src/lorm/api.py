@@ -79,7 +79,7 @@ def train(
             ``tuned``, ...).
         resume: continue the run in ``out`` from its last checkpoint, with its saved settings.
         overwrite: delete an earlier run's files in ``out`` first.
-        quiet: no progress bar (a one-line summary is still printed at the end).
+        quiet: no progress bar (there is one only on a terminal anyway).
         **train_options: fields of :class:`lorm.training.TrainConfig` to change, e.g.
             ``total_steps=200_000, seed=1, num_envs=16``.
     """
