@@ -71,6 +71,15 @@ def test_a_straight_walk_shows_the_papers_metrics_with_percentages():
     assert shown["extra_m"] == "1.5"  # a key the report does not know is still shown
 
 
+def test_lorm_eval_json_says_the_unit_of_its_fractions(tiny_policy, capsys):
+    assert main(["eval", str(tiny_policy), "--steps", "20", "--json", "--task", "track",
+                 "--target-speed", "0.2"]) == 0  # fmt: skip
+    m = json.loads(capsys.readouterr().out)
+    assert m["units"]["tracking_accuracy"].startswith("fraction")
+    assert m["units"]["relative_deviation"].startswith("fraction")
+    assert "command" not in m["units"]  # units of the keys it has, only
+
+
 def test_lorm_eval_of_a_commanded_turn_prints_what_applies(capsys):
     assert main(["eval", "walk", "--command", "0.2", "0", "0.3", "--steps", "60"]) == 0
     shown = rows(capsys.readouterr().out)

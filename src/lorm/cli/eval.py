@@ -25,7 +25,7 @@ from lorm.cli.options import (
     policy_eval_config,
     speed_loop_arg,
 )
-from lorm.evaluation.text import format_metrics
+from lorm.evaluation.text import format_metrics, units_of
 from lorm.experiments.runner import EVAL_STEPS
 
 
@@ -116,7 +116,10 @@ def evaluate_policy_cli(args):
 def run(args) -> None:
     _check_outputs(args)
     rollout, metrics, env_cfg = evaluate_policy_cli(args)
-    print_json(metrics) if args.json else print(format_metrics(metrics))
+    if args.json:
+        print_json({**metrics, "units": units_of(metrics)})
+    else:
+        print(format_metrics(metrics))
     if args.save_rollout:
         rollout.save(args.save_rollout)
         print(f"wrote {args.save_rollout}", file=sys.stderr)

@@ -16,7 +16,8 @@ shown by what was asked and what the robot did in its own frame:
 Both end with the episode (steps, duration [s], fall) and the run's settings (policy, terrain,
 seed, servo, termination, speed loop). One unit convention in text: accuracies and relative
 deviations in percent (the JSON of ``--json`` keeps :func:`~lorm.evaluation.compute_metrics`'s
-fractions: ``tracking_accuracy`` 0.976 is 97.6 %).
+fractions, ``tracking_accuracy`` 0.976 is 97.6 %, and says so in its ``units``:
+:data:`JSON_UNITS`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,25 @@ KNOWN_KEYS = frozenset((
     "relative_deviation", "max_heading_deviation_deg", "fell", "fall_step", "target_speed_mps",
     "tracking_accuracy", "terrain", "seed", "command", "mean_body_vx_mps", "mean_body_vy_mps",
     "mean_yaw_rate_radps", "net_displacement_m", "policy", "servo", "termination", "speed_loop",
+    "units",
 ))  # fmt: skip
+
+
+# The unit of each key of the metrics' JSON whose name does not carry it (the others end in
+# _m, _s, _mps, _radps, _deg, _n); ``lorm eval --json`` writes it beside them as "units".
+JSON_UNITS = {
+    "control_dt": "s",
+    "relative_deviation": "fraction (0.014 = 1.4 %)",
+    "tracking_accuracy": "fraction (0.976 = 97.6 %)",
+    "command": "[v_x m/s, v_y m/s, ω_z rad/s]",
+    "steps": "control steps",
+    "fall_step": "control step",
+}
+
+
+def units_of(m: Mapping) -> dict[str, str]:
+    """:data:`JSON_UNITS` for the keys of metrics ``m``."""
+    return {key: unit for key, unit in JSON_UNITS.items() if key in m}
 
 
 def _number(value, fmt: str, unit: str = "", scale: float = 1.0) -> str:
