@@ -105,7 +105,9 @@ class ReferenceController(HoldController):
 
 TEST_OPTIONS = dict(start_move_s=0.5, stop_move_s=0.5, power_on_wait_s=0.05,
                     overrun_steps=10**6, p_gain=251)  # fmt: skip
-REPLY_TIMEOUT_MS = 30  # the test machine is loaded: a late reply must not look like a silent one
+REPLY_TIMEOUT_MS = (
+    500  # the test machine may be loaded: a late reply must not look like a silent one
+)
 
 
 def run_script(argv=None) -> None:

@@ -3,7 +3,9 @@ fault path of issue 44's table. The runtime runs the code a robot would run (dyn
 pty); the controllers are the test ones of tests/robot_helpers.py, which need no trained policy.
 
 Steps, not milliseconds, are what these tests count: the test machine may be loaded, so the reply
-timeout is widened (robot_helpers.REPLY_TIMEOUT_MS) and overruns do not stop the runs here."""
+timeout is widened (robot_helpers.REPLY_TIMEOUT_MS), overruns do not stop the runs here, and
+where the robot's motion matters (a walk, a fall) the simulation runs in lockstep (32 ms of
+physics per goal write)."""
 
 from __future__ import annotations
 
@@ -86,8 +88,8 @@ def _goals(state) -> np.ndarray:
 # --- lorm robot check ------------------------------------------------------------------------------
 def test_check_lists_20_of_21_devices_and_names_the_missing_one(tmp_path, cli):
     with Sim(tmp_path, "--missing", "5") as sim:
-        out = cli("check", "--port", sim.port, "--json", "--reply-timeout-ms", "30")
-        text = cli("check", "--port", sim.port, "--reply-timeout-ms", "30")
+        out = cli("check", "--port", sim.port, "--json", "--reply-timeout-ms", "500")
+        text = cli("check", "--port", sim.port, "--reply-timeout-ms", "500")
         sim.stop()
     assert out.returncode == 1, out.stderr
     result = json.loads(out.stdout)
@@ -201,8 +203,9 @@ def test_a_planned_run_moves_clamps_writes_p_gain_and_logs(tmp_path):
 # --- faults ------------------------------------------------------------------------------------------
 def test_a_servo_silent_from_step_100_stops_within_3_steps_naming_it(tmp_path):
     log_path = tmp_path / "silent.jsonl"
-    # 3.2 s after the torque went on is step 100 of 32 ms (about; the clock is the wall's).
-    with Sim(tmp_path, "--silent-servo", "11", "--after", "3.2") as sim:
+    # Silent after 101 bulk reads (the pose at start, then steps 0-99): from step 100, on a
+    # machine of any speed.
+    with Sim(tmp_path, "--silent-servo", "11", "--after-reads", "101") as sim:
         r = subprocess.run([PYTHON, str(ROOT / "tests" / "robot_helpers.py"), sim.port,
                             str(log_path), "hold", "0"], capture_output=True, text=True,
                            cwd=ROOT, timeout=120)  # fmt: skip
@@ -212,7 +215,8 @@ def test_a_servo_silent_from_step_100_stops_within_3_steps_naming_it(tmp_path):
     assert "servo 11 (LegUpperR) stopped answering" in line and "FAULT" in line
     log = read_log(log_path)
     first_missing = next(s["step"] for s in log["steps"] if 11 in s["missing"])
-    assert first_missing > 50  # it answered until then
+    retries = log["steps"][first_missing - 1]["counters"]["retries"]
+    assert first_missing == 100 - retries  # each retry is a bulk read of the hundred
     assert log["stop"]["code"] == "servo_silent" and log["stop"]["step"] - first_missing <= 2
     # The safe stop, then torque off on every servo that still listens.
     assert log["steps"][-1]["mode"] == "stop"
@@ -234,7 +238,7 @@ def test_corrupt_packets_are_retried_counted_and_the_run_goes_on(tmp_path):
 
 def test_ctrl_c_mid_walk_goes_to_the_safe_pose_then_torque_off(tmp_path):
     log_path = tmp_path / "sigint.jsonl"
-    with Sim(tmp_path) as sim:
+    with Sim(tmp_path, "--lockstep") as sim:  # the open-loop gait walks at any machine speed
         proc = subprocess.Popen([PYTHON, str(ROOT / "tests" / "robot_helpers.py"), sim.port,
                                  str(log_path), "reference", "0"], stderr=subprocess.PIPE,
                                 text=True, cwd=ROOT)  # fmt: skip
@@ -258,7 +262,8 @@ def test_ctrl_c_mid_walk_goes_to_the_safe_pose_then_torque_off(tmp_path):
 
 
 def test_tilt_past_the_limit_stops_within_2_steps_with_torque_off(tmp_path):
-    with Sim(tmp_path, "--push-at", "0.8", "--push-force", "15") as sim:
+    # Lockstep: 32 ms of physics per step, so that "2 control steps" is the robot's time.
+    with Sim(tmp_path, "--lockstep", "--push-at", "0.8", "--push-force", "15") as sim:
         stop, log = _run(tmp_path, sim, HoldController(), seconds=6.0)
         state = sim.stop()
     assert stop.code == "tilt" and stop.fault, stop.message
@@ -320,6 +325,7 @@ def test_walk_through_the_simulated_bus_matches_lorm_eval(tmp_path):
     sys.path.insert(0, str(ROOT / "bench"))
     from robot_loop import measure  # bench/robot_loop.py
 
-    result = measure(policy="walk", command=(0.3, 0.0, 0.0), seconds=30.0, seed=0)
+    result = measure(policy="walk", command=(0.3, 0.0, 0.0), seconds=30.0, seed=0,
+                     reply_timeout_ms=REPLY_TIMEOUT_MS, lockstep=True)  # fmt: skip
     assert result["stop"] == "seconds" and not result["fell"]
     assert abs(result["speed_bus"] - result["speed_eval"]) <= 0.1 * abs(result["speed_eval"])

@@ -162,7 +162,7 @@ def test_board_axes_follow_the_framework_fall_rule():
     assert board[1] == 512 and board[2] == upright[2]  # ACCEL_Y is fore-aft, ACCEL_Z up
     # Lying face down: gravity along the torso's -x, the framework's "fallen forward" ACCEL_Y < 390.
     forward = board_from_torso("accel", accel_to_raw([-9.81, 0.0, 0.0]))
-    assert forward[1] < 390 and abs(tilt_deg(accel_to_raw([-9.81, 0.0, 0.0])) - 90) < 1
+    assert forward[1] < 390 and abs(tilt_deg([-9.81, 0.0, 0.0]) - 90) < 1
     back = board_from_torso("accel", accel_to_raw([9.81, 0.0, 0.0]))
     assert back[1] > 580
     # Gyro: board X, Y are the negated roll and pitch rates (the Webots mounting, 180° about z).

@@ -148,6 +148,7 @@ class Bus:
         self._ticks = np.full(len(hw.SERVO_IDS), hw.ENCODER_CENTRE, dtype=np.int64)
         self._cm730 = bytes(hw.CM730_READ_LENGTH)
         self._return_delay_s = {i: 0.0 for i in hw.DEVICE_IDS}
+        self.given_up: set[int] = set()  # devices not read any more (missing in every step)
 
     # --- port ------------------------------------------------------------------------------------
     def open(self) -> None:
@@ -315,7 +316,7 @@ class Bus:
 
     def _read_step(self) -> StepRead:
         start = time.perf_counter()
-        pending = list(hw.DEVICE_IDS)
+        pending = [i for i in hw.DEVICE_IDS if i not in self.given_up]
         timed_out: set[int] = set()
         missing: list[int] = []
         errors: dict[int, int] = {}
@@ -340,6 +341,7 @@ class Bus:
                     left.append(dxl_id)
             pending = left
         missing.extend(pending)
+        missing.extend(self.given_up)
         gyro, accel, voltage = self._imu()
         return StepRead(self._ticks.copy(), gyro, accel, voltage, tuple(sorted(missing)), errors,
                         reads, time.perf_counter() - start)  # fmt: skip

@@ -17,7 +17,7 @@ Stops (:class:`Stop`; ``fault`` stops exit non-zero):
 |---|---|---|
 | ``seconds`` | the run phase lasted ``seconds`` | no |
 | ``interrupted`` | SIGINT (Ctrl-C) or SIGTERM | no |
-| ``tilt`` | the torso's tilt from the accelerometer (mean of this and the last step's reading) passes ``tilt_limit_deg`` | yes |
+| ``tilt`` | the torso's tilt, estimated from the gyro and the accelerometer (:class:`lorm.hardware.imu.TiltEstimate`), passes ``tilt_limit_deg`` | yes |
 | ``servo_silent`` | a device missed ``missing_steps`` (2) step reads in a row; the message names it | yes |
 | ``servo_error`` | a servo reported overheating ``error_steps`` (3) steps in a row | yes |
 | ``overrun`` | the step's work passed its deadline ``overrun_steps`` (5) steps in a row | yes |
@@ -39,7 +39,7 @@ import numpy as np
 from lorm.hardware import constants as hw
 from lorm.hardware.bus import Bus, BusError, StepRead
 from lorm.hardware.constants import device_name
-from lorm.hardware.imu import tilt_deg, torso_from_board
+from lorm.hardware.imu import TiltEstimate, torso_from_board
 from lorm.hardware.protocol import ERR_OVERHEAT
 from lorm.robot.constants import CONTROL_DT, JOINT_INDEX, JOINT_NAMES, JOINT_RANGES
 from lorm.sensors import angle_to_ticks, ticks_to_angle
@@ -156,7 +156,7 @@ class _Watch:
     errors: dict[int, int] = field(default_factory=dict)
     overruns: int = 0
     low_voltage_s: float = 0.0
-    last_accel: np.ndarray | None = None
+    tilt: TiltEstimate = field(default_factory=lambda: TiltEstimate(CONTROL_DT))
 
 
 class Runtime:
@@ -306,6 +306,7 @@ class Runtime:
         for dxl_id in hw.DEVICE_IDS:
             w.missing[dxl_id] = w.missing.get(dxl_id, 0) + 1 if dxl_id in read.missing else 0
             if w.missing[dxl_id] >= opt.missing_steps:
+                self.bus.given_up.add(dxl_id)  # the safe stop does not wait for it
                 return Stop("servo_silent", f"{device_name(dxl_id)} stopped answering "
                             f"({w.missing[dxl_id]} step reads in a row without a reply)", True,
                             self.step)  # fmt: skip
@@ -316,10 +317,9 @@ class Runtime:
                 return Stop("servo_error", f"{device_name(dxl_id)} reports overheating", True,
                             self.step)  # fmt: skip
         if hw.CM730_ID not in read.missing or self.bus.has_cm730_data():
-            accel = torso_from_board("accel", read.accel_board).astype(np.float64)
-            mean = accel if w.last_accel is None else 0.5 * (accel + w.last_accel)
-            w.last_accel = accel
-            tilt = tilt_deg(mean)
+            gyro = torso_from_board("gyro", read.gyro_board)
+            accel = torso_from_board("accel", read.accel_board)
+            tilt = w.tilt.update(read.ticks, gyro, accel)
             self._tilt = tilt
             if tilt > opt.tilt_limit_deg:
                 return Stop("tilt", f"torso tilted {tilt:.0f} deg, past --tilt-limit "

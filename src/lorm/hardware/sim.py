@@ -19,22 +19,27 @@ time. ``lorm robot run --port /dev/pts/N`` then runs exactly the code a robot wo
 Instructions: PING, READ, WRITE, SYNC WRITE, BULK READ (HARDWARE H5); a bad checksum is answered
 with the checksum error bit, an unknown instruction with the instruction bit, a read past the
 table with the range bit. Bulk read: the devices answer one after the other in the request's
-order, a silent device stalls the rest. Wire time: a reply leaves ``bytes × 10 µs`` (1 Mbps, 10
+order, a silent device stalls the rest. Wire time: a reply is done ``bytes × 10 µs`` (1 Mbps, 10
 bits per byte) plus the device's return delay after the request's (or the previous reply's) last
-byte. A port opened at another baud rate than 1,000,000 is not understood (its bytes are dropped).
+byte; the replies to one instruction are written together when the last one is done. A port opened at another baud rate than 1,000,000 is not understood (its bytes are dropped).
 
 Physics: the robot starts in the reference's phase-0 pose on plain ground, held still (an owner
 holding it) until a servo's torque first goes on; from then the model's timestep is paced to the
-wall clock. The fault options' times are seconds since that moment.
+wall clock (further than ``MAX_PHYSICS_LAG_S`` behind, it skips ahead, counted). ``--lockstep``
+instead steps the physics by one control step (32 ms) at each sync write of goal positions, as
+the env does: a walk through the bus that does not depend on the machine's load. The fault
+options' times are seconds since the torque went on (of the simulation, in lockstep).
 
-Faults: ``--missing ID`` (never answers), ``--silent-servo ID --after S`` (stops answering at S),
+Faults: ``--missing ID`` (never answers), ``--silent-servo ID --after S`` (stops answering at S;
+``--after-reads N`` instead: after answering N bulk reads, i.e. from the runtime's step N),
 ``--corrupt P`` (each status packet with odds P gets one byte flipped), ``--late P --late-ms MS``
 (each status packet with odds P comes MS later), ``--push-at S`` (a forward push of
 ``--push-force`` N for ``--push-seconds`` on the torso: a fall), ``--low-voltage-at S``.
 
 The first line of stdout is the device path (flushed). ``--state-out FILE`` writes, on exit
 (SIGTERM, SIGINT or ``--seconds``), the registers, the packets received per instruction, the
-time the torso first tilted past ``--fall-tilt`` degrees and the torso's path, as JSON.
+wall-clock time the torso first tilted past 40° and the torso's path (rows of wall-clock time,
+simulated time, x, y [m], yaw [rad], every 32 ms), as JSON.
 """
 
 from __future__ import annotations
@@ -58,16 +63,15 @@ import numpy as np
 from lorm.hardware import constants as hw
 from lorm.hardware import protocol as p1
 from lorm.hardware.imu import board_from_torso
+from lorm.robot.constants import CONTROL_DT
 from lorm.sensors import accel_to_raw, angle_to_ticks, gyro_to_raw, ticks_to_angle
 
-MAX_PHYSICS_LAG_S = 0.1  # further behind the wall clock, the simulation skips ahead (counted)
+MAX_PHYSICS_LAG_S = 0.5  # [s] further behind the wall clock, the physics skips ahead (counted)
 DRAIN_S = 0.1  # [s] at the stop, input is taken in until the line is quiet this long
 IMU_WINDOW_S = 0.032  # [s] the IMU registers hold the sensors' mean over this (lorm.envs.robot_obs)
 TRAJECTORY_DT = 0.032  # [s] of simulated time between two rows of the torso's path
 TEMPERATURE_C = 35
-COALESCE_S = (
-    0.002  # [s] replies due this soon go out at once: on a busy machine a wake-up costs more
-)
+WRITE_EARLY_S = 0.0005  # [s] a reply due this soon goes out now (a wake-up would cost more)
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,7 @@ class SimOptions:
     missing: tuple[int, ...] = ()
     silent_servo: int | None = None
     silent_after: float = 0.0  # [s]
+    silent_after_reads: int | None = None  # ... or after answering this many bulk reads
     corrupt: float = 0.0  # odds per status packet
     late: float = 0.0  # odds per status packet
     late_ms: float = 5.0
@@ -92,6 +97,7 @@ class SimOptions:
     seed: int = 0
     state_out: str | None = None
     seconds: float | None = None  # serve this long (None: until SIGTERM / SIGINT)
+    lockstep: bool = False  # each goal write steps the physics 32 ms (else: real time)
     baud: int = hw.BAUD_RATE
     devices: tuple[int, ...] = field(default=hw.DEVICE_IDS)
 
@@ -159,7 +165,11 @@ class SimulatedRobot:
 
     # --- time and faults -------------------------------------------------------------------------
     def since_start(self, now: float) -> float | None:
-        return None if self.started is None else now - self.started
+        """Seconds since the torque first went on: of the wall clock, or in lockstep of the
+        simulation."""
+        if self.started is None:
+            return None
+        return self.steps * self.model.opt.timestep if self.opt.lockstep else now - self.started
 
     def answers(self, dxl_id: int, now: float) -> bool:
         """Whether ``dxl_id`` is on the bus and answers now."""
@@ -167,7 +177,11 @@ class SimulatedRobot:
             return False
         if dxl_id == self.opt.silent_servo:
             t = self.since_start(now)
-            if t is not None and t >= self.opt.silent_after:
+            reads = self.packets["BULK READ"]
+            if self.opt.silent_after_reads is not None:
+                if reads > self.opt.silent_after_reads:
+                    return False
+            elif t is not None and t >= self.opt.silent_after:
                 return False
         if dxl_id != hw.CM730_ID and self.tables[hw.CM730_ID][hw.CM730_POWER] != 1:
             return False  # the servos have no power (HARDWARE H1)
@@ -223,16 +237,11 @@ class SimulatedRobot:
         zz = self.data.xmat[self.idx.torso].reshape(3, 3)[2, 2]
         return float(np.degrees(np.arccos(np.clip(zz, -1.0, 1.0))))
 
-    def advance(self, now: float) -> float:
-        """Step the physics up to ``now``; returns the time of the next step (inf while held)."""
-        if self.started is None:
-            return float("inf")
+    def _step(self, n: int) -> None:
+        """``n`` physics steps, with the push, the IMU window, the path and the fall time."""
         dt = self.model.opt.timestep
-        due = int((now - self.started) / dt)
-        if (due - self.steps) * dt > MAX_PHYSICS_LAG_S:
-            self.skipped_steps += due - self.steps
-            self.steps = due - 1
-        while self.steps < due:
+        every = max(int(round(TRAJECTORY_DT / dt)), 1)
+        for _ in range(n):
             t = self.steps * dt
             self._apply_registers()
             push = (
@@ -243,14 +252,30 @@ class SimulatedRobot:
             self.steps += 1
             sd = self.data.sensordata
             self._imu_window.append(np.concatenate([sd[self.gyro_slice], sd[self.accel_slice]]))
-            if self.steps % max(int(round(TRAJECTORY_DT / dt)), 1) == 0:
+            wall = time.time() if self.opt.lockstep else self.started_wall + t + dt
+            if self.steps % every == 0:
                 x, y = self.data.qpos[0:2]
                 w, _, _, z = self.data.qpos[3:7]
                 yaw = 2.0 * np.arctan2(z, w)
-                self.trajectory.append([round(self.started_wall + t + dt, 4), round(float(x), 5),
+                self.trajectory.append([round(wall, 4), round(t + dt, 4), round(float(x), 5),
                                         round(float(y), 5), round(float(yaw), 5)])  # fmt: skip
             if self.fall_wall is None and self.torso_tilt_deg() > self.opt.fall_tilt_deg:
-                self.fall_wall = self.started_wall + t + dt
+                self.fall_wall = wall
+
+    def advance(self, now: float) -> float:
+        """Step the physics up to ``now`` (real time); returns the time of the next step (inf
+        while held, or in lockstep, where the goal writes step it)."""
+        if self.started is None:
+            return float("inf")
+        if self.opt.lockstep:
+            self._update_sensors(now)
+            return float("inf")
+        dt = self.model.opt.timestep
+        due = int((now - self.started) / dt)
+        if (due - self.steps) * dt > MAX_PHYSICS_LAG_S:
+            self.skipped_steps += due - self.steps - 1
+            self.steps = due - 1
+        self._step(due - self.steps)
         self._update_sensors(now)
         return self.started + (self.steps + 1) * dt
 
@@ -295,6 +320,10 @@ class SimulatedRobot:
                 for target, values in data.items():
                     if self.answers(target, now):
                         self._write(target, start, values, now)
+                goals = start <= hw.MX28_GOAL_POSITION < start + len(next(iter(data.values())))
+                if self.opt.lockstep and self.started is not None and goals:
+                    self._step(round(CONTROL_DT / self.model.opt.timestep))
+                    self._update_sensors(now)
                 return []
             if code == p1.BULK_READ:
                 try:
@@ -400,19 +429,20 @@ def serve(robot: SimulatedRobot, out=sys.stdout) -> dict:
                 if data:
                     robot.advance(now)
                     for packet in reader.feed(data):
+                        # The replies to one instruction go out in one write, when the last of
+                        # them has crossed the wire.
                         t = now if not queue else max(now, queue[-1][0])
                         t += (len(packet.params) + 6) * hw.BYTE_TIME_S
+                        chain = bytearray()
                         for reply in robot.handle(packet, now):
+                            t += robot.return_delay_s(reply[2]) + len(reply) * hw.BYTE_TIME_S
                             reply, extra = robot.damage(reply)
-                            t += robot.return_delay_s(reply[2] if reply[2] in robot.tables else 1)
-                            t += len(reply) * hw.BYTE_TIME_S + extra
-                            queue.append((t, reply))
-            now = time.monotonic()
-            if queue and queue[0][0] <= now + COALESCE_S:
-                chunk = bytearray()
-                while queue and queue[0][0] <= now + COALESCE_S:
-                    chunk += queue.popleft()[1]
-                os.write(master, bytes(chunk))
+                            t += extra
+                            chain += reply
+                        if chain:
+                            queue.append((t, bytes(chain)))
+            while queue and queue[0][0] <= time.monotonic() + WRITE_EARLY_S:
+                os.write(master, queue.popleft()[1])
         _drain(robot, master, reader)
     finally:
         for s, handler in old.items():
@@ -445,12 +475,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     d = SimOptions()
     p.add_argument("--servo", default=d.servo, help="servo model of the simulation (default "
                    f"{d.servo}; see lorm.robot.servo)")  # fmt: skip
-    p.add_argument("--voltage", type=float, default=d.voltage, help="supply voltage [V]")
+    p.add_argument(
+        "--voltage", type=float, default=d.voltage, help="supply voltage [V] (default 12)"
+    )
     p.add_argument(
         "--return-delay-us",
         type=int,
         default=d.return_delay_us,
-        help="the MX-28s' return delay [µs] (register 5 × 2 µs; factory 500)",
+        help="the MX-28s' return delay [µs] (register 5 × 2 µs; default 0, factory 500)",
     )
     p.add_argument(
         "--missing",
@@ -458,9 +490,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="ID",
-        help="a device that is not on the bus (repeatable)",
+        help="a device that is not on the bus (repeatable; default: none)",
     )
-    p.add_argument("--silent-servo", type=int, metavar="ID", help="a device that stops answering")
+    p.add_argument(
+        "--silent-servo",
+        type=int,
+        metavar="ID",
+        help="a device that stops answering (default: none)",
+    )
     p.add_argument(
         "--after",
         type=float,
@@ -469,36 +506,68 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="... S seconds after the torque first went on (default 0)",
     )
     p.add_argument(
+        "--after-reads",
+        type=int,
+        metavar="N",
+        help="... or after answering N bulk reads: from the runtime's step N, whatever the "
+        "machine's speed (default: --after)",
+    )
+    p.add_argument(
         "--corrupt",
         type=float,
         default=0.0,
         metavar="P",
-        help="odds of a status packet with a flipped bit",
+        help="odds of a status packet with a flipped bit (default 0)",
     )
     p.add_argument(
         "--late",
         type=float,
         default=0.0,
         metavar="P",
-        help="odds of a status packet that comes --late-ms late",
+        help="odds of a status packet that comes --late-ms late (default 0)",
     )
-    p.add_argument("--late-ms", type=float, default=d.late_ms)
-    p.add_argument("--push-at", type=float, metavar="S", help="push the torso forward at S s")
+    p.add_argument("--late-ms", type=float, default=d.late_ms, help="[ms] (default 5)")
+    p.add_argument(
+        "--push-at",
+        type=float,
+        metavar="S",
+        help="push the torso forward at S s (default: no push)",
+    )
     p.add_argument("--push-force", type=float, default=d.push_force, help="[N] (default 30)")
-    p.add_argument("--push-seconds", type=float, default=d.push_seconds)
-    p.add_argument("--low-voltage-at", type=float, metavar="S", help="the supply drops at S s")
+    p.add_argument("--push-seconds", type=float, default=d.push_seconds, help="[s] (default 0.3)")
+    p.add_argument(
+        "--low-voltage-at",
+        type=float,
+        metavar="S",
+        help="the supply drops to --low-voltage at S s (default: never)",
+    )
     p.add_argument("--low-voltage", type=float, default=d.low_voltage, help="[V] (default 9.5)")
-    p.add_argument("--seed", type=int, default=d.seed, help="of the fault draws")
-    p.add_argument("--seconds", type=float, help="serve this long, then exit")
-    p.add_argument("--state-out", metavar="FILE.json", help="registers and counters on exit")
+    p.add_argument("--seed", type=int, default=d.seed, help="of the fault draws (default 0)")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        help="serve this long, then exit (default: until SIGTERM or Ctrl-C)",
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="each sync write of goal positions steps the physics by 32 ms, instead of real "
+        "time: a walk independent of the machine's load",
+    )
+    p.add_argument(
+        "--state-out",
+        metavar="FILE.json",
+        help="write registers and counters as JSON on exit (default: none)",
+    )
 
 
 def options_from_args(args) -> SimOptions:
     return SimOptions(
         servo=args.servo, voltage=args.voltage, return_delay_us=args.return_delay_us,
         missing=tuple(args.missing), silent_servo=args.silent_servo, silent_after=args.after,
+        silent_after_reads=args.after_reads,
         corrupt=args.corrupt, late=args.late, late_ms=args.late_ms, push_at=args.push_at,
         push_force=args.push_force, push_seconds=args.push_seconds,
         low_voltage_at=args.low_voltage_at, low_voltage=args.low_voltage, seed=args.seed,
-        state_out=args.state_out, seconds=args.seconds,
+        state_out=args.state_out, seconds=args.seconds, lockstep=args.lockstep,
     )  # fmt: skip
