@@ -198,6 +198,21 @@ def test_a_planned_run_moves_clamps_writes_p_gain_and_logs(tmp_path):
     ):
         assert step[key] is not None, key
     assert len(step["observation"]) == 20 + 3 + 3 + 3 and step["voltage"] == 12.0
+    png = tmp_path / "run.png"
+    assert main(["robot", "plot", str(tmp_path / "run.jsonl"), "--out", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+
+
+def test_the_bench_refuses_bad_options_in_one_line(capsys):
+    sys.path.insert(0, str(ROOT / "bench"))
+    import robot_loop
+
+    for argv, says in ((["--seconds", "0"], "--seconds must be > 0; got 0.0"),
+                       (["--policy", "fast-plain"], "observes 'paper'")):  # fmt: skip
+        with pytest.raises(SystemExit) as exc:
+            robot_loop.main(argv)
+        err = capsys.readouterr().err.strip().splitlines()
+        assert exc.value.code == 2 and says in err[-1], err
 
 
 # --- faults ------------------------------------------------------------------------------------------

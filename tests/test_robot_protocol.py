@@ -219,3 +219,27 @@ def test_simulated_devices_answer_as_a_darwin_op():
     t = robot.tables[200]
     accel_z = t[48] | t[49] << 8
     assert 600 < accel_z < 680
+
+
+def test_tilt_estimate_follows_the_gyro_when_the_accelerometer_lags():
+    from lorm.hardware.imu import TiltEstimate
+    from lorm.sensors import accel_to_raw, gyro_to_raw
+
+    est = TiltEstimate(0.032, horizon=8)
+    ticks = np.full(20, 2048)
+    upright = accel_to_raw([0.0, 0.0, 9.81])
+    assert est.update(ticks, gyro_to_raw([0, 0, 0]), upright) < 1.0
+    # Pitching at 2 rad/s while the accelerometer still reads upright (a fall's acceleration):
+    # after 8 steps the torso has turned 8 × 0.064 rad = 29°; the filter alone says about 19°.
+    for _ in range(8):
+        tilt = est.update(ticks, gyro_to_raw([0.0, 2.0, 0.0]), upright)
+    assert abs(tilt - np.degrees(8 * 0.032 * 2.0)) < 2.0
+    assert np.degrees(np.arccos(est.filter.up[0][2])) < tilt - 5.0
+
+
+def test_a_command_schedule_holds_each_row_until_the_next():
+    from lorm.hardware.loop import schedule_command
+
+    cmd = schedule_command([(0.0, 0.1, 0.0, 0.0), (2.0, 0.3, 0.0, 0.2)])
+    assert list(cmd(0.0)) == [0.1, 0.0, 0.0] and list(cmd(1.99)) == [0.1, 0.0, 0.0]
+    assert list(cmd(2.0)) == [0.3, 0.0, 0.2] and list(cmd(100.0)) == [0.3, 0.0, 0.2]
