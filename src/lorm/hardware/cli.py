@@ -397,6 +397,8 @@ def cmd_run(args) -> None:
     from lorm.hardware.loop import RunOptions
 
     log_path = _log_path(args)
+    if args.keyboard and not sys.stdin.isatty():
+        raise UsageError("--keyboard needs a terminal on stdin")
     commands = _command_source(args) if not args.keyboard else None
     bus = open_port(args.port, args.baud, args.reply_timeout_ms)  # sends nothing
     try:
