@@ -193,8 +193,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_sim)
 
     plot = sub.add_parser("plot", help="draw a run's log as a PNG")
-    plot.add_argument("log", metavar="LOG")
-    plot.add_argument("--out", required=True, metavar="PNG")
+    plot.add_argument("log", metavar="LOG", help="a run's log (lorm robot run --log)")
+    plot.add_argument("--out", required=True, metavar="PNG", help="the picture to write (.png)")
     plot.set_defaults(func=cmd_plot)
     return robot
 
