@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from lorm.cli.common import CliError
+from lorm.cli.common import SEED, CliError
 from lorm.cli.options import (
     add_command_args,
     add_speed_loop_args,
@@ -109,7 +109,7 @@ def register(sub) -> None:
     )  # fmt: skip
     add_speed_loop_args(p)
     p.add_argument(
-        "--seed", type=int, default=0, help="episode seed, as lorm eval's (default %(default)s)"
+        "--seed", type=SEED, default=0, help="episode seed, as lorm eval's (default %(default)s)"
     )
     p.add_argument(
         "--port", type=int, default=0,
