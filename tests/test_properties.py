@@ -48,14 +48,47 @@ def _fields(cls) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
 
 
-def _one_value_error(build) -> object | None:
+def _one_value_error(build, given: dict | None = None) -> object | None:
     """Run ``build``: a result, or None after one single-line ValueError (any other exception
-    fails the test)."""
+    fails the test) that names one of the keys of ``given`` (the fields it was given, nested
+    tables' keys included), the option or field a user must change."""
     try:
         return build()
     except ValueError as exc:
-        assert str(exc) and "\n" not in str(exc), repr(exc)
+        message = str(exc)
+        assert message and "\n" not in message, repr(exc)
+        if given:
+            assert any(key in message for key in _keys(given)), (message, given)
         return None
+
+
+ALSO_NAMED = {"name": "terrain"}  # TerrainConfig.name's errors say "unknown terrain ..."
+
+
+def _keys(table: dict) -> list[str]:
+    keys = []
+    for key, value in table.items():
+        keys += [str(key), *([ALSO_NAMED[key]] if key in ALSO_NAMED else [])]
+        if isinstance(value, dict):
+            keys += _keys(value)
+    return keys
+
+
+def assert_holds_what_was_given(cfg, table: dict, path: str = "") -> None:
+    """An accepted table is taken as given: each field of ``cfg`` named in ``table`` holds its
+    value (a list as a tuple, a nested table field by field); an unknown key is never accepted."""
+    for key, value in table.items():
+        where = f"{path}{key}"
+        assert key in _fields(type(cfg)), f"unknown key {where!r} accepted"
+        held = getattr(cfg, key)
+        if isinstance(value, dict) and dataclasses.is_dataclass(held):
+            assert_holds_what_was_given(held, value, f"{where}.")
+        elif isinstance(value, list):
+            assert held == tuple(value) or held == value, (where, value, held)
+        else:
+            assert held == value, (where, value, held)  # (a NaN taken in is never equal)
+            if isinstance(value, float):
+                assert math.isfinite(value), (where, value)  # an inf taken in
 
 
 def _tables(cls, extra_values=VALUES):
@@ -69,6 +102,9 @@ NESTED = {"terrain": TerrainConfig, "pushes": PushConfig, "command": CommandConf
 
 
 @FAST
+@example(top={"target_speed": 0.2}, nested={"pushes": {"force_x": 5.0}, "terrain": {"seed": 3}})
+@example(top={"target_speed": math.nan}, nested={"command": {"zero_prob": math.inf}})
+@example(top={"bogus": 1}, nested={"rewards": {"bogus": 0.5}})
 @given(
     top=_tables(LormConfig),
     nested=st.dictionaries(
@@ -78,9 +114,11 @@ NESTED = {"terrain": TerrainConfig, "pushes": PushConfig, "command": CommandConf
     ),
 )
 def test_config_from_dict_is_valid_or_one_value_error(top, nested):
-    cfg = _one_value_error(lambda: config_from_dict({**top, **nested}))
+    table = {**top, **nested}
+    cfg = _one_value_error(lambda: config_from_dict(table), table)
     if cfg is not None:
         assert isinstance(cfg, LormConfig)
+        assert_holds_what_was_given(cfg, table)
         assert math.isfinite(cfg.target_speed) and math.isfinite(cfg.action_noise_std)
         assert all(isinstance(getattr(cfg, n), cls) for n, cls in NESTED.items())
 
@@ -90,14 +128,17 @@ def test_config_from_dict_is_valid_or_one_value_error(top, nested):
        data=st.data())  # fmt: skip
 def test_nested_configs_are_valid_or_one_value_error(cls, data):
     table = data.draw(_tables(cls).map(lambda t: {k: v for k, v in t.items() if k != "bogus"}))
-    _one_value_error(lambda: cls(**table))
+    cfg = _one_value_error(lambda: cls(**table), table)
+    if cfg is not None:
+        assert_holds_what_was_given(cfg, table)
 
 
 @FAST
 @given(_tables(TrainConfig))
 def test_training_configs_are_valid_or_one_value_error(overrides):
-    cfg = _one_value_error(lambda: get_preset("fast", **overrides))
+    cfg = _one_value_error(lambda: get_preset("fast", **overrides), overrides)
     if cfg is not None:
+        assert_holds_what_was_given(cfg, overrides)
         assert 0 < cfg.gamma <= 1 and 0 <= cfg.gae_lambda <= 1 and 0 < cfg.clip_range <= 1
         assert 0 <= cfg.ent_coef <= 1 and math.isfinite(cfg.learning_rate)
 
@@ -109,7 +150,9 @@ def test_gym_make_kwargs_are_valid_or_one_value_error(name, value):
     # Only the config is built here (making the env would build a model for each example).
     from lorm.envs.config import replace_config
 
-    _one_value_error(lambda: replace_config(LormConfig(), **{name: value}))
+    cfg = _one_value_error(lambda: replace_config(LormConfig(), **{name: value}), {name: value})
+    if cfg is not None:
+        assert_holds_what_was_given(cfg, {name: value})
 
 
 # --- the command line ---------------------------------------------------------------------------
@@ -156,6 +199,7 @@ WORK = (
     ("lorm.reference.commanded", "record_reference_grid"),
     ("lorm.viz.plots", "plot_reference_cycle"), ("lorm.viz.plots", "write_all_plots"),
     ("lorm.export", "export_run"), ("lorm.export", "refresh_regression"),
+    ("lorm.export", "rewrite_policy"),
     ("lorm.export_onnx", "export_onnx"), ("lorm.viz.viewer", "PolicyScene"),
     ("lorm.viz.viewer", "RolloutScene"), ("lorm.viz.viewer", "LiveViewer"),
 )  # fmt: skip
@@ -256,6 +300,15 @@ ADVERSARIAL = st.one_of(
 )  # fmt: skip
 
 
+# The options a subcommand requires, with a valid value, and the positionals that go together
+# (experiment list / report take no NAME, run / table need one; view needs a POLICY or --rollout):
+# an option's value is tried on a command line that is valid without it, so that a refusal is the
+# value's, not a missing --out's. (Keyed by the command, or the command and its first positional.)
+REQUIRED = {"train": ["--out", "run"], "render-pose": ["--out", "x.png"],
+            "export": ["--out", "x.zip"], ("experiment", "report"): ["--shipped"]}  # fmt: skip
+NAMELESS = {("experiment", "list"), ("experiment", "report")}
+
+
 def _positionals(command: str, pick: int) -> list[str]:
     argv = []
     for action in SUBCOMMANDS[command]._actions:
@@ -263,9 +316,20 @@ def _positionals(command: str, pick: int) -> list[str]:
             continue
         if action.choices:
             argv.append(list(action.choices)[pick % len(action.choices)])
-        elif action.nargs != "?" or pick % 2 == 0:
+        elif action.nargs != "?" or (command, argv[-1] if argv else None) not in NAMELESS:
             argv.append(POSITIONAL[action.dest])
     return argv
+
+
+def _base(command: str, pick: int, option: str) -> tuple[list[str], bool]:
+    """A command line of ``command`` without ``option``, and whether it is valid as it stands
+    (not when ``option`` is the one it requires)."""
+    positionals = _positionals(command, pick)
+    key = (command, positionals[0]) if positionals else command
+    required = REQUIRED.get(key, REQUIRED.get(command, []))
+    if option in required:
+        return [command, *positionals], False
+    return [command, *positionals, *required], True
 
 
 def _given(action, values: list[str]) -> list[str]:
@@ -293,14 +357,17 @@ def test_every_option_of_every_subcommand_refuses_bad_values_in_one_line(
 ):
     """Adversarial values for each option that takes one, through main() up to the validation:
     accepted (the stubbed work is reached, or a listing is printed) or refused with exit code 2
-    in exactly one line; never a traceback, and nothing is written."""
+    in exactly one line that names the option; never a traceback, and nothing is written. What an
+    option of numbers accepts is a finite number (a seed: an integer >= 0)."""
     main, folder = cli_up_to_validation
-    argv = [
-        command,
-        *_positionals(command, pick),
-        action.option_strings[0],
-        *_given(action, values),
-    ]
+    base, valid = _base(command, pick, action.option_strings[0])
+    if valid:
+        try:  # the command line without the option is valid (reaches the work or lists)
+            assert main(base) in (None, 0), base
+        except _Reached:
+            pass
+        capsys.readouterr()
+    argv = [*base, action.option_strings[0], *_given(action, values)]
     try:
         rc = main(argv)
     except _Reached:
@@ -308,11 +375,26 @@ def test_every_option_of_every_subcommand_refuses_bad_values_in_one_line(
     out, err = capsys.readouterr()
     assert "Traceback" not in err, (argv, err)
     assert list(folder.iterdir()) == [], (argv, "wrote", list(folder.iterdir()))
+    given = _given(action, values)
     if rc in (None, 0):  # valid input: the work (stubbed) would start, or --help / a listing
+        if _takes_numbers(action):
+            numbers = [float(v) for v in given]  # it parsed them, so they are numbers
+            assert all(math.isfinite(x) for x in numbers), (argv, "accepted")
+            if action.dest in ("seed", "seeds"):
+                assert all(x >= 0 and x == int(x) for x in numbers), (argv, "accepted")
         return
     lines = [line for line in err.splitlines() if line.strip()]
     assert rc == 2, (argv, rc, err)
     assert len(lines) == 1 and lines[0].startswith("lorm: error: "), (argv, err)
+
+
+def _takes_numbers(action) -> bool:
+    """Whether the option's values are numbers: argparse's int / float, or lorm.cli.common's
+    checked ``integer(...)`` / ``number(...)`` types."""
+    return action.type in (int, float) or getattr(action.type, "__name__", "") in (
+        "integer",
+        "number",
+    )
 
 
 # --- env.step -----------------------------------------------------------------------------------
@@ -332,18 +414,50 @@ ACTIONS = st.one_of(
 )
 
 
+def _action_by_hand(action) -> str:
+    """'valid', 'invalid' or 'either' for an action, from the rule in plain Python."""
+    if not isinstance(action, list | tuple) or len(action) != 12:
+        return "invalid"
+    if any(x is None or isinstance(x, str) for x in action):
+        return "invalid"
+    if any(isinstance(x, float) and not math.isfinite(x) for x in action):
+        return "invalid"
+    if all(isinstance(x, int | float) and not isinstance(x, bool) for x in action) and all(
+        -(2**63) <= x < 2**63 for x in action if isinstance(x, int)
+    ):
+        return "valid"
+    return "either"
+
+
+def test_the_action_rule_by_hand():
+    assert _action_by_hand([0.5] * 12) == _action_by_hand([1] * 11 + [1e6]) == "valid"
+    assert _action_by_hand([0.5] * 11) == _action_by_hand(3.0) == "invalid"
+    assert _action_by_hand([0.5] * 11 + [math.nan]) == "invalid"
+    assert _action_by_hand([0.5] * 11 + [None]) == _action_by_hand([0.5] * 11 + ["a"]) == "invalid"
+    assert _action_by_hand([True] * 12) == _action_by_hand([0.5] * 11 + [2**64]) == "either"
+
+
 @settings(max_examples=40, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])  # fmt: skip
+@example(actions=[[0] * 12, [1] * 6 + [-1] * 6], seed=0)  # integers are numbers
+@example(actions=[[1e6] * 12, [0.5] * 11 + [math.nan], [0.1] * 13], seed=1)
 @given(actions=st.lists(ACTIONS, min_size=1, max_size=3), seed=st.integers(0, 2**16))
 def test_env_step_is_finite_or_one_value_error(actions, seed, env):
+    """An action of 12 finite real numbers (Python ints within int64, or floats) is stepped and
+    gives a finite observation and reward; one that is not 12 values, or holds a NaN, an inf, a
+    string or None, is refused with a ValueError. (Booleans and ints beyond int64 mixed with
+    floats: either, in one line.)"""
     obs, _ = env.reset(seed=seed)
     assert np.all(np.isfinite(obs))
     for action in actions:
+        verdict = _action_by_hand(action)
         try:
             result = env.step(action)
         except ValueError as exc:
-            assert str(exc), repr(exc)
+            assert str(exc) and "\n" not in str(exc), repr(exc)
+            assert verdict != "valid", (action, "refused", str(exc))
             continue
+        assert verdict != "invalid", (action, "accepted")
         obs, reward, terminated, truncated, info = result
         assert obs.shape == env.observation_space.shape
         assert np.all(np.isfinite(obs)), (action, obs)
