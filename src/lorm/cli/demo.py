@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lorm.cli.common import CONTROL_STEPS, STEPS, out_dir
+from lorm.cli.common import CONTROL_STEPS, STEPS, CliError, out_dir
 from lorm.experiments.runner import EVAL_STEPS
 
 
@@ -15,7 +15,10 @@ def run(args) -> None:
 
     out_dir("--out", args.out)
     if args.policy is not None:
-        resolve_policy_path(args.policy)  # a policy asked for by name must exist
+        try:  # a policy asked for by name must exist
+            resolve_policy_path(args.policy)
+        except (FileNotFoundError, ValueError) as exc:
+            raise CliError(f"--policy: {exc}") from None
     run_demo(
         Path(args.out), steps=args.steps, video=not args.no_video,
         policy=args.policy or DEFAULT_POLICY,

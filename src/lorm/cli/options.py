@@ -447,7 +447,8 @@ def speed_loop_arg(args, policy):
     asked = getattr(args, "speed_loop", None) or getattr(args, "speed_loop_set", None)
     task = policy.env_config.task
     if asked and task != "command":
-        raise CliError(f"--speed-loop needs a commanded policy (task command, e.g. walk); "
+        option = "--speed-loop" if getattr(args, "speed_loop", None) else "--speed-loop-set"
+        raise CliError(f"{option} needs a commanded policy (task command, e.g. walk); "
                        f"{policy.name} is task {task}")  # fmt: skip
     try:
         return loop_from_args(args, policy.speed_loop)

@@ -6,7 +6,7 @@ import json
 import re
 from pathlib import Path
 
-from lorm.cli.common import print_json
+from lorm.cli.common import CliError, print_json
 
 # The exports of examples/rebuild-policies.sh that shipped policies were fine-tuned from (its
 # header lists them; tests/test_output.py checks this table against it): paths that exist only
@@ -32,7 +32,13 @@ def run(args) -> None:
 
     if args.refresh_regression:
         from lorm.export import refresh_regression
+        from lorm.policies import resolve_policy_path
 
+        for name in args.refresh_regression:  # every name checked before any episode runs
+            try:
+                resolve_policy_path(name)
+            except (FileNotFoundError, ValueError) as exc:
+                raise CliError(f"--refresh-regression: {exc}") from None
         for name in args.refresh_regression:
             rec = refresh_regression(name)
             print(f"{name}: regression episode seed {rec['seed']}, {rec['steps']} steps on "
