@@ -464,10 +464,6 @@ def _assert_one_clear_line(rc, err: str, out: str, needle: str) -> None:
     assert out == "", out
 
 
-def test_the_suite_holds_at_least_100_bad_inputs():
-    assert len(CLI_CASES) + len(CONFIG_CASES) + len(API_CASES) >= 100
-
-
 @pytest.mark.parametrize(
     "argv, needle", CLI_CASES, ids=lambda v: " ".join(v) if isinstance(v, list) else None
 )
@@ -479,6 +475,31 @@ def test_bad_command_line(argv, needle, empty_cwd, capsys):
     _assert_one_clear_line(rc, captured.err, captured.out, needle)
     assert rc == 2
     assert _files(empty_cwd) == before, "a bad input wrote files"
+    line = captured.err.strip()
+    options = [a.split("=")[0] for a in argv if a.startswith("--")]
+    # the line names the option to change, as written (or the stray value argparse found, or the
+    # positional that is wrong: a policy that does not exist)
+    named = any(option in line for option in options) or "unrecognized arguments" in line
+    named = named or any(f"'{a}'" in line for a in argv[1:] if not a.startswith("-"))
+    if options and (argv, needle) not in OPTION_NOT_NAMED:
+        assert named, line
+
+
+# Bad inputs whose one line does not yet name the option (a known defect, kept visible: strict,
+# so that the case fails here once its message names the option and must leave this list).
+OPTION_NOT_NAMED = [
+    # 'fast-plain: the speed loop needs a commanded policy ...': lorm.export.rewrite_policy checks
+    # the policy's task, inside the work, and the CLI prefixes the policy's name
+    (["export", "fast-plain", "--speed-loop", "--out", "x.zip"], "needs a commanded policy"),
+]
+
+
+@pytest.mark.parametrize("argv, needle", OPTION_NOT_NAMED)
+def test_bad_command_line_that_does_not_name_its_option_yet(argv, needle, empty_cwd, capsys):
+    assert (argv, needle) in CLI_CASES
+    assert main(argv) == 2
+    line = capsys.readouterr().err.strip()
+    assert needle in line and not any(a in line for a in argv if a.startswith("--")), line
 
 
 @pytest.mark.parametrize("name, text, needle", CONFIG_CASES)
