@@ -4,9 +4,12 @@ their JSON last."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 WALK = Path(__file__).resolve().parents[1] / "src" / "lorm" / "data" / "policies" / "walk.json"
@@ -25,8 +28,21 @@ def _run(script: str, *args: str, cwd: Path | None = None, stderr: list | None =
 
 
 def test_command_tracking_bench():
-    out = _run("command_tracking.py", "walk", "--commands", "0.2", "--seeds", "0", "--steps", "30")
-    assert len(out["rows"]) == 2 and set(out["mean_accuracy"]) == {"walk"}
+    """120 steps (3.8 s) of the shipped walk at 0.2 m/s straight and 0.2 m/s turning left at
+    0.3 rad/s: each row's accuracy is the docstring's 1 - |mean v_x - command| / command (no fall),
+    the walk goes about as fast as told (measured 0.189 and 0.218 m/s), turns left only when told
+    (+0.299 rad/s against -0.016), and the JSON's mean is the rows' mean."""
+    out = _run("command_tracking.py", "walk", "--commands", "0.2", "--seeds", "0", "--steps", "120")
+    straight, turning = out["rows"]
+    assert (straight["command"], turning["command"]) == ([0.2, 0.0, 0.0], [0.2, 0.0, 0.3])
+    for row in (straight, turning):
+        assert row["falls"] == 0 and row["mean_body_vx_mps"] == pytest.approx(0.2, abs=0.05)
+        assert row["accuracy"] == pytest.approx(1 - abs(row["mean_body_vx_mps"] - 0.2) / 0.2)
+    assert turning["mean_yaw_rate_radps"] == pytest.approx(0.3, abs=0.1)
+    assert abs(straight["mean_yaw_rate_radps"]) < 0.1
+    assert out["mean_accuracy"] == {
+        "walk": pytest.approx((straight["accuracy"] + turning["accuracy"]) / 2)
+    }
 
 
 def test_evaluate_walk_bench(tmp_path):
@@ -39,6 +55,19 @@ def test_evaluate_walk_bench(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["schedule.png"]
     assert {"condition", "value", "passed", "falls"} <= set(out["conditions"][0])
     assert out["speed_loop"] == WALK_LOOP  # the file's own loop, unless told otherwise
+    # the tracking rows by their rule, recomputed from the speeds the rows report (one seed):
+    # accuracy 1 - |mean v_x - v| / v, met at the rule's percentage without a fall
+    tracking = [r for r in out["conditions"] if r["rule"].startswith("tracking accuracy >=")]
+    assert len(tracking) >= 10
+    for row in tracking:
+        vx = row["command"][0]
+        accuracy = 1 - abs(row["mean_body_vx_mps"] - vx) / vx
+        assert row["tracking_accuracy"] == [pytest.approx(accuracy)], row["condition"]
+        assert row["value"] == pytest.approx(accuracy), row["condition"]
+        least = float(re.match(r"tracking accuracy >= (\d+)%", row["rule"]).group(1)) / 100
+        assert row["episodes_met"] == [accuracy >= least and not row["fell"][0]], row["condition"]
+        assert row["passed"] == row["episodes_met"][0]
+    assert out["passed"] == sum(r["passed"] for r in out["conditions"])
 
 
 def test_evaluate_walk_bench_runs_the_speed_loop():
