@@ -10,7 +10,7 @@ the PPO update. Evaluation time is measured separately and not counted as traini
     python bench/time_to_speed.py                    # one seed, stops by itself within 20 minutes
     python bench/time_to_speed.py --seeds 3          # median and spread over seeds 0, 1, 2
     python bench/time_to_speed.py --preset paper     # the Table 1 settings
-    python bench/time_to_speed.py --preset tuned     # the Optuna studies' best (docs/TUNING.md)
+    python bench/time_to_speed.py --preset tuned     # the Optuna studies' best (docs/guide/training.md)
 
 The last line printed is one JSON object with the keys time_to_0_3_s, time_to_0_488_s (null where
 not reached), steps_to_0_488, samples_per_s (medians over seeds).

@@ -14,7 +14,7 @@ settings it picks can be checked on others: ``bench/time_to_speed.py --seeds 3``
     pip install -e '.[tune]'
     PYTHONPATH=src python bench/tune_fast.py --trials 16 --budget-s 150 --storage runs/tune.db
 
-``--space v2 --first tuned-v1`` is the second study (docs/TUNING.md "The second study"): around
+``--space v2 --first tuned-v1`` is the second study (docs/notebook/2026-12-tuning.md "The second study"): around
 the first study's best (the preset ``tuned-v1``, its first trial), with GAE's lambda, shorter
 rollouts and smaller minibatches added; its best is the preset ``tuned``.
 

@@ -158,7 +158,7 @@ def register(sub) -> None:
     p.add_argument(
         "--preset", choices=tuple(PRESETS),
         help="fast: ours for 2 cores; paper: Table 1; tuned: the second Optuna study of "
-        f"docs/TUNING.md; tuned-v1: its first (default {TrainConfig.preset})",
+        f"docs/guide/training.md; tuned-v1: its first (default {TrainConfig.preset})",
     )  # fmt: skip
     p.add_argument(
         "--config",

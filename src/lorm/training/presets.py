@@ -189,7 +189,7 @@ PRESETS: dict[str, TrainConfig] = {
         log_std_init=0.0,
         normalize_obs=True,
     ),  # fmt: skip
-    # The second Optuna study of docs/TUNING.md (bench/tune_fast.py --space v2, trial 20, tuned on
+    # The second Optuna study of docs/notebook/2026-12-tuning.md (bench/tune_fast.py --space v2, trial 20, tuned on
     # seeds 200-229): short rollouts (32 x 32), minibatches of 128, 5 epochs, a shorter horizon
     # (gamma 0.97, GAE lambda 0.875) and 256 x 256 networks. Task fast reaches 0.488 m/s in a median
     # of 68 s against tuned-v1's 92 s (seeds 0-2, one machine, 2026-12-19). Opt-in: the shipped
