@@ -50,6 +50,7 @@ from lorm.robot.constants import (
     NUM_CONTROLLED,
     NUM_JOINTS,
 )
+from lorm.robot.state import _layout  # the one (part, dim) -> slice builder
 
 # --- Scales (docs/HARDWARE.md "IMU scaling", "MX-28") ----------------------------------------
 TICKS_PER_REV = 4096  # MX-28 in 4096-tick mode: 0..4095 = 360°
@@ -122,14 +123,6 @@ ROBOT_OBS_PARTS: tuple[tuple[str, int], ...] = (
     ("heading", 1),
     ("prev_action", NUM_CONTROLLED),
 )
-
-
-def _layout(parts) -> dict[str, slice]:
-    out, start = {}, 0
-    for name, dim in parts:
-        out[name] = slice(start, start + dim)
-        start += dim
-    return out
 
 
 ROBOT_OBS_LAYOUT: dict[str, slice] = _layout(ROBOT_OBS_PARTS)
