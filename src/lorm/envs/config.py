@@ -344,7 +344,7 @@ class RandomizationConfig:
     frictionloss_scale: tuple[float, float] = (1.0, 1.0)  # × each joint's friction loss
     obs_noise: float = 0.0  # × OBS_NOISE_STD, Gaussian noise on the observed robot state
     latency_max: float = 0.0  # [control steps] the new targets apply after U(0, this) of a step
-    latency_min: float = 0.0  # [control steps] ... after U(latency_min, latency_max) (action latency)
+    latency_min: float = 0.0  # [control steps] the least of the draw above (action latency)
     # Robot observation only (LormConfig.observation "robot", lorm.envs.robot_obs), per episode:
     obs_latency: tuple[float, float] = (0.0, 0.0)  # [control steps] the readings' age, U(lo, hi)
     joint_offset: float = 0.0  # [rad] each encoder reads its joint + U(-this, this)
@@ -466,9 +466,7 @@ class LormConfig:
         choice("task", self.task, TASKS)
         choice("observation", self.observation, OBSERVATIONS)
         if self.observation == "robot" and self.task != "command":
-            raise ValueError(
-                f"observation 'robot' needs task command; got task {self.task!r}"
-            )
+            raise ValueError(f"observation 'robot' needs task command; got task {self.task!r}")
         if self.observation == "robot" and self.command.observe_velocity:
             raise ValueError(
                 "observation 'robot' cannot observe the true velocity (command.observe_velocity)"

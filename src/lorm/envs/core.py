@@ -455,7 +455,9 @@ class LormBatch:
                 self.sensing.observer.observation(ids), self.ref_obs[rows, self.phase[ids]],
                 self.command[ids], self.mirrored(ids), COMMAND_MIRROR,
             )  # fmt: skip
-            velocity = np.stack([self.cycle_vx[ids], self.body_vel[ids, 1], self.body_vel[ids, 2]], 1)
+            velocity = np.stack(
+                [self.cycle_vx[ids], self.body_vel[ids, 1], self.body_vel[ids, 2]], 1
+            )
             velocity = np.where(self.mirrored(ids)[:, None], velocity * COMMAND_MIRROR, velocity)
             critic = np.concatenate([self._paper_obs(ids, noise=False), velocity], axis=1)
             return np.concatenate([actor, critic], axis=1).astype(np.float32)

@@ -168,7 +168,9 @@ def _command_metrics(rollout: Rollout) -> dict:
         "mean_body_vx_mps": None if not len(v) else float(mean[0]),
         "mean_body_vy_mps": None if not len(v) else float(mean[1]),
         "mean_yaw_rate_radps": None if not len(v) else float(mean[2]),
-        "net_displacement_m": float(np.hypot(*(rollout.base_pos[-1, :2] - rollout.base_pos[0, :2]))),
+        "net_displacement_m": float(
+            np.hypot(*(rollout.base_pos[-1, :2] - rollout.base_pos[0, :2]))
+        ),
     }
 
 
