@@ -239,8 +239,11 @@ def cli_up_to_validation(tmp_path_factory):
         raise _Reached
 
     mp = pytest.MonkeyPatch()
-    for module, name in WORK:
-        mp.setattr(importlib.import_module(module), name, reached)
+    # every module imported before any is patched: lorm.robot.info binds lorm.robot.model's
+    # build_model at import, and imported under the patch it kept the stub for later test files
+    modules = [importlib.import_module(module) for module, _ in WORK]
+    for module, (_, name) in zip(modules, WORK, strict=True):
+        mp.setattr(module, name, reached)
     mp.setattr(lorm.policies, "load_policy", functools.lru_cache(lorm.policies.load_policy))
     mp.setattr(socket, "getaddrinfo", _offline_getaddrinfo(socket.getaddrinfo))
     parser = lorm.cli.build_parser()  # one parser for every call (building it is the slow part)
