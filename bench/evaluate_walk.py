@@ -35,11 +35,12 @@ from lorm.evaluation.runner import every_start
 from lorm.evaluation.walk_conditions import (
     ROBOT_CONDITIONS,
     WALK_CONDITIONS,
+    add_sensor_arguments,
     conditions_for,
     evaluate_conditions,
     evaluate_schedule,
     markdown_table,
-    sensor_changes,
+    sensor_changes_from_args,
     walk_score,
     with_sensor_changes,
 )
@@ -52,12 +53,6 @@ from bench_args import at_least, policy_option  # noqa: E402
 
 SCHEDULE = "schedule"  # --conditions' name for the commanded schedule (SCHEDULE_NAME)
 CONDITION_NAMES = (*(c.name for c in WALK_CONDITIONS + ROBOT_CONDITIONS), SCHEDULE)
-SENSOR_OPTIONS = (  # (flag, keyword of sensor_changes, unit, most)
-    ("--obs-latency", "obs_latency_ms", "MS", 32.0),
-    ("--action-latency", "action_latency_ms", "MS", 32.0),
-    ("--joint-offsets", "joint_offset_deg", "DEG", 10.0),
-    ("--imu-tilt", "imu_tilt_deg", "DEG", 10.0),
-)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -72,16 +67,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--conditions", nargs="+", metavar="NAME", choices=CONDITION_NAMES,
                     help="run only these rows (default: all); valid: "
                     + ", ".join(repr(n) for n in CONDITION_NAMES))  # fmt: skip
-    for flag, dest, unit, most in SENSOR_OPTIONS:
-        ap.add_argument(flag, dest=dest, type=float, metavar=unit, default=None,
-                        help=f"robot-observation walks: the {flag[2:].replace('-', ' ')} of every row, "
-                        f"0 to {most:g} {unit.lower()}")  # fmt: skip
+    add_sensor_arguments(ap)
     add_speed_loop_arguments(ap)
     args = ap.parse_args(argv)
-    for flag, dest, unit, most in SENSOR_OPTIONS:
-        value = getattr(args, dest)
-        if value is not None and not 0.0 <= value <= most:
-            ap.error(f"{flag} {value:g}: must be in [0, {most:g}] {unit.lower()}")
     at_least(ap, args, seeds=0, steps=1)
     if args.plot and args.conditions and SCHEDULE not in args.conditions:
         ap.error(
@@ -113,11 +101,10 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"--conditions {foreign[0]!r}: a row of walks on robot observations; "
                  f"policy {policy.name} observes {policy.env_config.observation!r}")  # fmt: skip
     conditions = tuple(c for c in own if c.name in chosen)
-    changes = sensor_changes(**{dest: getattr(args, dest) for _, dest, _, _ in SENSOR_OPTIONS})
-    if changes and policy.env_config.observation != "robot":
-        ap.error(f"{', '.join(f for f, d, _, _ in SENSOR_OPTIONS if getattr(args, d) is not None)}: "
-                 f"sensor latency and calibration apply to walks on robot observations; "
-                 f"policy {policy.name} observes {policy.env_config.observation!r}")  # fmt: skip
+    try:
+        changes = sensor_changes_from_args(args, policy.env_config, policy.name)
+    except ValueError as exc:
+        ap.error(str(exc))
     conditions = with_sensor_changes(conditions, changes)
     results = evaluate_conditions(policy, seeds, args.steps, conditions, log=log,
                                   start_phases=phases, speed_loop=loop)  # fmt: skip

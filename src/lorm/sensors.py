@@ -50,7 +50,7 @@ from lorm.robot.constants import (
     NUM_CONTROLLED,
     NUM_JOINTS,
 )
-from lorm.robot.state import _layout  # the one (part, dim) -> slice builder
+from lorm.robot.state import _layout, wrap_angle  # the one layout builder and angle wrap
 
 # --- Scales (docs/HARDWARE.md "IMU scaling", "MX-28") ----------------------------------------
 TICKS_PER_REV = 4096  # MX-28 in 4096-tick mode: 0..4095 = 360°
@@ -108,10 +108,6 @@ def accel_to_raw(accel_m_s2) -> np.ndarray:
 def raw_to_accel(raw) -> np.ndarray:
     """10-bit accelerometer counts -> specific force [m/s²]."""
     return (np.asarray(raw, dtype=np.float64) - IMU_CENTRE) * ACCEL_M_S2_PER_COUNT
-
-
-def wrap(angle) -> np.ndarray:
-    return (np.asarray(angle, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 # --- The actor observation -------------------------------------------------------------------
@@ -222,7 +218,7 @@ class RobotObserver:
         )
         yaw_rate = np.sum(w * self.up, axis=-1)  # the rate about the world's vertical
         command = np.asarray(command, dtype=np.float64)
-        self.heading = wrap(self.heading + (yaw_rate - command[:, 2]) * dt)
+        self.heading = wrap_angle(self.heading + (yaw_rate - command[:, 2]) * dt)
 
     def set_action(self, ids, action_body) -> None:
         """The residual bias sent this step, over action_scale, in the body frame (not mirrored)."""

@@ -332,22 +332,9 @@ def add_robot_args(p: argparse.ArgumentParser) -> None:
         help="robot unlike the model: × every servo kp, in [0.1, 10] "
         f"(default {model.kp_scale[0]:g}: the model)",
     )  # fmt: skip
-    for flag, unit, most, what in SENSOR_FLAGS:
-        p.add_argument(
-            flag, type=float, metavar=unit,
-            help=f"walks on robot observations: {what}, in [0, {most:g}] {unit.lower()} "
-            "(default 0)",
-        )  # fmt: skip
+    from lorm.evaluation.walk_conditions import add_sensor_arguments
 
-
-# Sensor latency and calibration of walks on robot observations (lorm.envs.robot_obs):
-# (flag, unit, most, meaning); their values go to lorm.evaluation.walk_conditions.sensor_changes.
-SENSOR_FLAGS = (
-    ("--obs-latency", "MS", 32.0, "the sensor readings are this old"),
-    ("--action-latency", "MS", 32.0, "the new joint targets apply this late"),
-    ("--joint-offsets", "DEG", 10.0, "encoder offsets drawn U(±this) per joint by the seed"),
-    ("--imu-tilt", "DEG", 10.0, "the IMU tilted by this, about an axis drawn by the seed"),
-)
+    add_sensor_arguments(p)
 
 
 def command_changes(args, trained) -> dict:
@@ -384,20 +371,12 @@ def robot_changes(args, trained) -> dict:
     """Eval config changes for a robot unlike the model: fixed mass, friction and kp factors, and
     for a walk on robot observations the sensor latency and calibration (its sensor noise kept)."""
     from lorm.envs.config import RandomizationConfig
-    from lorm.evaluation.walk_conditions import sensor_changes
+    from lorm.evaluation.walk_conditions import sensor_changes_from_args
 
-    terms = {}
-    given = {f: getattr(args, f[2:].replace("-", "_"), None) for f, _, _, _ in SENSOR_FLAGS}
-    for (flag, unit, most, _), value in zip(SENSOR_FLAGS, given.values(), strict=True):
-        if value is None:
-            continue
-        if trained.observation != "robot":
-            raise CliError(f"{flag} {value:g}: sensor latency and calibration apply to walks on "
-                           f"robot observations; {args.policy!r} observes {trained.observation!r}")  # fmt: skip
-        if not (np.isfinite(value) and 0.0 <= value <= most):
-            raise CliError(f"{flag} {value:g}: must be in [0, {most:g}] {unit.lower()}")
-    keys = ("obs_latency_ms", "action_latency_ms", "joint_offset_deg", "imu_tilt_deg")
-    terms.update(sensor_changes(**dict(zip(keys, given.values(), strict=True))))
+    try:
+        terms = sensor_changes_from_args(args, trained, args.policy)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     if trained.observation == "robot":
         terms["obs_noise"] = trained.randomization.obs_noise
     for flag, name in (("mass_scale", "mass_scale"), ("friction", "friction"),

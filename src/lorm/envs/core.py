@@ -451,14 +451,15 @@ class LormBatch:
         and velocity with them. Observation "robot": [actor | critic], lorm.envs.robot_obs."""
         if self.sensing is not None:
             rows = np.arange(self.num_envs)[ids]
+            second = self.mirrored(ids)
             actor = actor_observation(
                 self.sensing.observer.observation(ids), self.ref_obs[rows, self.phase[ids]],
-                self.command[ids], self.mirrored(ids), COMMAND_MIRROR,
+                self.command[ids], second, COMMAND_MIRROR,
             )  # fmt: skip
             velocity = np.stack(
                 [self.cycle_vx[ids], self.body_vel[ids, 1], self.body_vel[ids, 2]], 1
             )
-            velocity = np.where(self.mirrored(ids)[:, None], velocity * COMMAND_MIRROR, velocity)
+            velocity = np.where(second[:, None], velocity * COMMAND_MIRROR, velocity)
             critic = np.concatenate([self._paper_obs(ids, noise=False), velocity], axis=1)
             return np.concatenate([actor, critic], axis=1).astype(np.float32)
         return self._paper_obs(ids, noise=True)

@@ -272,6 +272,47 @@ def sensor_changes(
     return out
 
 
+# The sensor options of ``lorm eval`` and ``bench/evaluate_walk.py``, one table for both:
+# (flag, keyword of sensor_changes and argparse dest, unit, largest value, meaning).
+SENSOR_OPTIONS: tuple[tuple[str, str, str, float, str], ...] = (
+    ("--obs-latency", "obs_latency_ms", "MS", 32.0, "the sensor readings are this old"),
+    ("--action-latency", "action_latency_ms", "MS", 32.0, "the new joint targets apply this late"),
+    ("--joint-offsets", "joint_offset_deg", "DEG", 10.0,
+     "encoder offsets drawn U(±this) per joint by the seed"),
+    ("--imu-tilt", "imu_tilt_deg", "DEG", 10.0,
+     "the IMU tilted by this, about an axis drawn by the seed"),
+)  # fmt: skip
+
+
+def add_sensor_arguments(parser) -> None:
+    """Add :data:`SENSOR_OPTIONS` to an argparse parser (read by :func:`sensor_changes_from_args`)."""
+    for flag, dest, unit, most, what in SENSOR_OPTIONS:
+        parser.add_argument(
+            flag, dest=dest, type=float, metavar=unit, default=None,
+            help=f"walks on robot observations: {what}, in [0, {most:g}] {unit.lower()} "
+            "(default 0)",
+        )  # fmt: skip
+
+
+def sensor_changes_from_args(args, config: LormConfig, policy_name: str) -> dict:
+    """:func:`sensor_changes` of the options ``args`` holds (absent ones count as not given);
+    ``ValueError``, one line naming the flag, for a value out of its range or for a policy whose
+    ``config`` does not observe the robot's sensors."""
+    given = {dest: getattr(args, dest, None) for _, dest, _, _, _ in SENSOR_OPTIONS}
+    for flag, dest, unit, most, _ in SENSOR_OPTIONS:
+        value = given[dest]
+        if value is None:
+            continue
+        if config.observation != "robot":
+            raise ValueError(
+                f"{flag} {value:g}: sensor latency and calibration apply to walks on robot "
+                f"observations; {policy_name!r} observes {config.observation!r}"
+            )
+        if not (np.isfinite(value) and 0.0 <= value <= most):
+            raise ValueError(f"{flag} {value:g}: must be in [0, {most:g}] {unit.lower()}")
+    return sensor_changes(**given)
+
+
 def with_sensor_changes(conditions, changes: dict) -> tuple[WalkCondition, ...]:
     """``conditions`` with ``changes`` (:func:`sensor_changes`) in each row's randomization."""
     return tuple(
