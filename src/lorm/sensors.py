@@ -20,7 +20,7 @@ accelerometer  0..1023, centre 512                          4 g/512 per count (�
 The accelerometer measures specific force (acceleration minus gravity): +9.81 m/s² along z for
 a robot standing still, upright.
 
-The actor observation (:data:`ROBOT_OBS_PARTS`, in order; 59 numbers from the sensors, then the
+The actor observation (:data:`ROBOT_OBS_PARTS`, in order; 61 numbers from the sensors, then the
 reference, the phase and the command appended by :func:`actor_observation`):
 
 ==============  ===  ==============================================================  =======
@@ -33,6 +33,9 @@ gravity         3    unit "up" vector in torso axes: a complementary filter of t
                      accelerometer's direction and the gyro's rotation
 heading         1    integrated yaw rate (gyro about the gravity estimate) minus the  rad
                      integrated commanded turn rate; drifts with the gyro's bias
+velocity        2    leg odometry (:mod:`lorm.leg_odometry`): the cycle-mean v_x, v_y    m/s
+                     of the torso in its level frame, from the encoders, the gravity
+                     estimate and the gyro's yaw rate
 prev_action     12   the previous step's residual bias / action_scale (body frame)   1
 ==============  ===  ==============================================================  =======
 """
@@ -117,18 +120,19 @@ ROBOT_OBS_PARTS: tuple[tuple[str, int], ...] = (
     ("gyro", 3),
     ("gravity", 3),
     ("heading", 1),
+    ("velocity", 2),
     ("prev_action", NUM_CONTROLLED),
 )
 
 
 ROBOT_OBS_LAYOUT: dict[str, slice] = _layout(ROBOT_OBS_PARTS)
-ROBOT_OBS_DIM = sum(d for _, d in ROBOT_OBS_PARTS)  # 59
+ROBOT_OBS_DIM = sum(d for _, d in ROBOT_OBS_PARTS)  # 61
 
 
 def _robot_obs_mirror() -> tuple[np.ndarray, np.ndarray]:
     """Left/right reflection (y -> -y) of the sensor part: joints swap sides (FACTS §1c), the
-    gyro's x and z flip (an axial vector), gravity's y flips, the heading flips, and the previous
-    action is mirrored as an action is (:data:`lorm.symmetry.ACTION_MIRROR_PERM`)."""
+    gyro's x and z flip (an axial vector), gravity's y flips, the heading flips, the sideways
+    velocity flips, and the previous action is mirrored as an action is (:data:`lorm.symmetry.ACTION_MIRROR_PERM`)."""
     from lorm.symmetry import ACTION_MIRROR_PERM, ACTION_MIRROR_SIGN
 
     perm = np.arange(ROBOT_OBS_DIM)
@@ -140,6 +144,7 @@ def _robot_obs_mirror() -> tuple[np.ndarray, np.ndarray]:
     sign[lay["gyro"]] = (-1.0, 1.0, -1.0)
     sign[lay["gravity"]] = (1.0, -1.0, 1.0)
     sign[lay["heading"]] = -1.0
+    sign[lay["velocity"]] = (1.0, -1.0)
     perm[lay["prev_action"]] = lay["prev_action"].start + ACTION_MIRROR_PERM
     sign[lay["prev_action"]] = ACTION_MIRROR_SIGN
     return perm, sign
@@ -149,15 +154,16 @@ ROBOT_OBS_MIRROR_PERM, ROBOT_OBS_MIRROR_SIGN = _robot_obs_mirror()
 
 
 def mirror_robot_obs(x: np.ndarray) -> np.ndarray:
-    """Mirror (..., 59) sensor parts (last axis); its own inverse."""
+    """Mirror (..., 61) sensor parts (last axis); its own inverse."""
     return x[..., ROBOT_OBS_MIRROR_PERM] * ROBOT_OBS_MIRROR_SIGN
 
 
 class RobotObserver:
-    """Raw readings of N robots -> their (N, 59) sensor observations, step by step.
+    """Raw readings of N robots -> their (N, 61) sensor observations, step by step.
 
     Keeps what the controller computes over time: the previous encoder angles (for the joint
-    rates), the gravity estimate, the heading estimate and the previous action. Call
+    rates), the gravity estimate, the heading estimate, the leg odometry
+    (:class:`lorm.leg_odometry.LegOdometry`) and the previous action. Call
     :meth:`reset` with the first readings of an episode, then :meth:`update` once per control step
     with that step's readings and command (the command held during the step that just ended), and
     :meth:`set_action` with the residual bias sent to the servos.
@@ -172,15 +178,22 @@ class RobotObserver:
         self.up = np.tile([0.0, 0.0, 1.0], (num, 1))
         self.heading = np.zeros(num)
         self.prev_action = np.zeros((num, NUM_CONTROLLED))
+        from lorm.leg_odometry import LegOdometry
+
+        self.odometry = LegOdometry(num, dt)
 
     STATE = ("prev_q", "q", "qdot", "gyro", "up", "heading", "prev_action")
 
     def get_state(self) -> dict[str, np.ndarray]:
-        return {f"observer.{k}": getattr(self, k).copy() for k in self.STATE}
+        out = {f"observer.{k}": getattr(self, k).copy() for k in self.STATE}
+        out.update({f"odometry.{k}": getattr(self.odometry, k).copy() for k in self.odometry.STATE})
+        return out
 
     def set_state(self, state: dict) -> None:
         for k in self.STATE:
             setattr(self, k, np.array(state[f"observer.{k}"], dtype=np.float64))
+        for k in self.odometry.STATE:
+            setattr(self.odometry, k, np.array(state[f"odometry.{k}"], dtype=np.float64))
 
     @staticmethod
     def _unit(v: np.ndarray) -> np.ndarray:
@@ -199,6 +212,7 @@ class RobotObserver:
         self.up[ids] = self._unit(raw_to_accel(accel_raw))
         self.heading[ids] = 0.0
         self.prev_action[ids] = 0.0
+        self.odometry.reset(ids, q, self.up[ids])
 
     def update(self, ticks, gyro_raw, accel_raw, command) -> None:
         """One control step of all N robots: (N, 20) ticks, (N, 3) gyro and accelerometer counts,
@@ -219,17 +233,18 @@ class RobotObserver:
         yaw_rate = np.sum(w * self.up, axis=-1)  # the rate about the world's vertical
         command = np.asarray(command, dtype=np.float64)
         self.heading = wrap_angle(self.heading + (yaw_rate - command[:, 2]) * dt)
+        self.odometry.update(q, self.up, yaw_rate)
 
     def set_action(self, ids, action_body) -> None:
         """The residual bias sent this step, over action_scale, in the body frame (not mirrored)."""
         self.prev_action[np.asarray(ids)] = action_body
 
     def observation(self, ids=slice(None)) -> np.ndarray:
-        """(n, 59) sensor observations in :data:`ROBOT_OBS_PARTS` order (body frame)."""
+        """(n, 61) sensor observations in :data:`ROBOT_OBS_PARTS` order (body frame)."""
         parts = {
             "joint_pos": self.q[ids], "joint_vel": self.qdot[ids], "gyro": self.gyro[ids],
             "gravity": self.up[ids], "heading": self.heading[ids, None],
-            "prev_action": self.prev_action[ids],
+            "velocity": self.odometry.velocity(ids), "prev_action": self.prev_action[ids],
         }  # fmt: skip
         n = len(parts["heading"])
         out = np.empty((n, ROBOT_OBS_DIM))
@@ -245,10 +260,10 @@ def actor_observation(
     mirrored: np.ndarray,
     command_mirror: np.ndarray,
 ) -> np.ndarray:
-    """The actor's input: (n, 59) sensor parts, (n, 36) reference state and phase of the current
+    """The actor's input: (n, 61) sensor parts, (n, 36) reference state and phase of the current
     phase (already mirrored by the reference table under state-action symmetry), (n, 3) command;
     rows with ``mirrored`` (phases 9-17 under state-action symmetry, Fig. 6) see the sensors and
-    the command reflected. Returns (n, 98) float32."""
+    the command reflected. Returns (n, 100) float32."""
     sensors = np.where(mirrored[:, None], mirror_robot_obs(sensors), sensors)
     command = np.where(mirrored[:, None], command * command_mirror, command)
     return np.concatenate([sensors, reference, command], axis=1).astype(np.float32)

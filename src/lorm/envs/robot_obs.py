@@ -24,9 +24,10 @@ Per control step and simulation, after the physics step (:meth:`RobotSensing.aft
 4. white noise (× ``obs_noise``), then quantization to encoder ticks and 10-bit IMU counts
    (:mod:`lorm.sensors`);
 5. :class:`lorm.sensors.RobotObserver` — the same code :mod:`lorm.controller` runs on the robot —
-   turns the raw counts into the 59 sensor numbers of the actor.
+   turns the raw counts into the 61 sensor numbers of the actor (with the leg odometry,
+   :mod:`lorm.leg_odometry`).
 
-The observation is ``[actor (98) | critic (77)]``: the actor part is
+The observation is ``[actor (100) | critic (77)]``: the actor part is
 :func:`lorm.sensors.actor_observation` (sensors, the reference state and phase of the current
 phase, the command); the critic part is the paper's 74-D observation without noise (Table 2's
 state: torso height, velocity, centre of mass, true yaw) and the true cycle-mean velocity
