@@ -40,6 +40,7 @@ from lorm.evaluation.walk_conditions import (
     evaluate_conditions,
     evaluate_schedule,
     markdown_table,
+    odometry_table,
     sensor_changes_from_args,
     walk_score,
     with_sensor_changes,
@@ -116,6 +117,9 @@ def main(argv: list[str] | None = None) -> None:
             plot_command_tracking(episodes[0][0], args.plot)
     if results:
         print(markdown_table(results))
+        odometry = odometry_table(results)
+        if odometry:  # a walk on robot observations: its leg odometry against the truth [m/s]
+            print("\nleg odometry minus the true cycle-mean velocity [m/s]:\n" + odometry)
     if schedule is not None:
         print(f"\n{schedule['condition']}: falls {schedule['falls']}/{len(seeds)}; "
               f"plot {args.plot or 'not written (--plot FILE)'}")  # fmt: skip

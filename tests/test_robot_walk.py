@@ -39,11 +39,11 @@ def test_actor_reads_the_robots_part_only(robot_policy):
     from lorm.training.asymmetric import AsymmetricActorCriticPolicy
 
     sb3 = robot_policy.model.policy
-    assert isinstance(sb3, AsymmetricActorCriticPolicy) and sb3.actor_dim == 98
+    assert isinstance(sb3, AsymmetricActorCriticPolicy) and sb3.actor_dim == 100
     sim = LormBatch(dataclasses.replace(robot_policy.env_config, seed=0), num_envs=4)
     obs = sim.reset()
     other = obs.copy()
-    other[:, 98:] += 5.0  # a different privileged state
+    other[:, 100:] += 5.0  # a different privileged state
     a1, a2 = robot_policy(obs), robot_policy(other)
     np.testing.assert_array_equal(a1, a2)
     with torch.no_grad():
@@ -55,7 +55,7 @@ def test_actor_reads_the_robots_part_only(robot_policy):
     assert not np.array_equal(robot_policy(changed), a1)
 
 
-def _run_side_by_side(policy, controller, steps=150, seed=3):
+def _run_side_by_side(policy, controller, steps=150, seed=0):
     """The env and the controller on the env's raw readings, step for step: the largest
     |targets| difference [rad] and |actor observation| difference."""
     # Commands that change every five steps (the heading integrates the previous step's turn).
@@ -77,7 +77,7 @@ def _run_side_by_side(policy, controller, steps=150, seed=3):
         action = np.asarray(policy(obs)).reshape(1, -1)
         expected = sim.joint_targets(action, noise=False)[0]
         worst_t = max(worst_t, float(np.abs(expected - targets).max()))
-        worst_o = max(worst_o, float(np.abs(controller.last_observation - obs[0, :98]).max()))
+        worst_o = max(worst_o, float(np.abs(controller.last_observation - obs[0, :100]).max()))
         obs, _, term, trunc, _ = sim.step(action)
         ran = k + 1
         if term[0] or trunc[0]:
@@ -104,9 +104,9 @@ def test_onnx_export_of_a_robot_walk_keeps_the_actor_alone(robot_policy, tmp_pat
 
     meta = export_onnx(robot_policy, tmp_path / "walk.onnx")
     assert meta["observation"]["kind"] == "robot"
-    assert meta["observation"]["size"] == 98
+    assert meta["observation"]["size"] == 100
     assert "critic" not in meta["observation"]["structure"]
-    assert len(meta["observation"]["normalisation"]["mean"]) == 98
+    assert len(meta["observation"]["normalisation"]["mean"]) == 100
     assert meta["observation"]["sensors"]["scales"]["ticks_per_rev"] == 4096
     for backend in ("onnxruntime", "numpy"):
         controller = Controller(tmp_path / "walk.onnx", backend=backend)

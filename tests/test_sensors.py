@@ -180,7 +180,7 @@ def test_joint_offsets_shift_the_encoder_and_the_servo():
 def test_actor_and_critic_layout():
     b = _batch()
     obs = b.reset(phases=np.array([0]))
-    assert obs.shape == (1, ACTOR_DIM + CRITIC_DIM) == (1, 98 + 77)
+    assert obs.shape == (1, ACTOR_DIM + CRITIC_DIM) == (1, 100 + 77)
     s = b.obs_structure
     # The actor's command entries are the command; the critic's true velocity is its last three.
     assert obs[0, s["command"]].tolist() == [0.0, 0.0, 0.0]

@@ -236,7 +236,7 @@ def _max_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
 # --- the metadata --------------------------------------------------------------------------------
 def sensor_metadata() -> dict:
     """The sensor model a robot-observation policy was trained with (lorm.sensors)."""
-    from lorm import sensors
+    from lorm import leg_odometry, sensors
 
     names = (
         "TICKS_PER_REV", "ENCODER_CENTRE", "RAD_PER_TICK", "IMU_CENTRE", "GYRO_RAD_S_PER_COUNT",
@@ -246,6 +246,9 @@ def sensor_metadata() -> dict:
         "scales": {n.lower(): getattr(sensors, n) for n in names},
         "layout": {k: [s.start, s.stop] for k, s in sensors.ROBOT_OBS_LAYOUT.items()},
         "axes": "torso: x forward, y left, z up; the CM-730 board axes are mapped by the runtime",
+        "odometry": {"window_steps": leg_odometry.NUM_PHASES,
+                     "sole_point_m": leg_odometry.SOLE_POINT.tolist(),
+                     "chain": list(leg_odometry.LEG_CHAIN)},  # fmt: skip
         "note": "Controller.step_raw(ticks, gyro_counts, accel_counts, command) builds the input",
     }
 

@@ -81,7 +81,9 @@ def run_episode(
 ) -> tuple[Rollout, dict]:
     """Run ``policy`` for up to ``steps`` control steps (stopping at a fall) and record it.
 
-    Returns the rollout and a summary with the termination cause and the summed reward terms.
+    Returns the rollout and a summary with the termination cause and the summed reward terms
+    (and, for a walk on robot observations, ``odometry_error``: (k, 2) leg odometry minus the
+    true cycle-mean (v_x, v_y) [m/s], per step from step 18 on).
     """
     return run_episodes(policy, config, steps, [seed], label, progress, speed_loop=speed_loop)[0]
 
@@ -140,6 +142,9 @@ def run_episodes(
     totals: list[dict[str, float]] = [{} for _ in ids]
     live = np.ones(n, dtype=bool)
     loop = None if speed_loop is None else SpeedLoop.for_config(speed_loop, config, n)
+    # A walk on robot observations: its leg odometry's error against the true cycle-mean velocity
+    # (v_x, v_y in the heading frame), per step once a whole cycle has passed.
+    odometry_error: list[list[np.ndarray]] = [[] for _ in ids]
     with torch_threads(1):  # one observation per call: another thread would only spin (utils)
         for k in range(1, steps + 1):
             if commands is not None:
@@ -161,6 +166,10 @@ def run_episodes(
                     if key.startswith("reward_"):
                         totals[i][key] = totals[i].get(key, 0.0) + float(value[i])
                 recs[i].record(sim.qpos[i], sim.qvel[i], info["push_force"][i])
+                if sim.sensing is not None and k >= NUM_PHASES:
+                    estimate = sim.sensing.observer.odometry.velocity(np.array([i]))[0]
+                    true = (sim.cycle_vx[i], sim.body_vel[i, 1])
+                    odometry_error[i].append(estimate - np.asarray(true))
                 if terminated[i]:
                     causes[i] = TERMINATION_CAUSES[int(info["termination"][i])]
                     fall_step[i] = k
@@ -181,8 +190,10 @@ def run_episodes(
             None if commands is None else commands[i], terrain=config.terrain.name,
             seed=seeds[i], target_speed_mps=target, fall_step=fall_step[i], policy=label,
         )  # fmt: skip
-        out.append((rollout, {"termination": causes[i], "reward_sums": totals[i],
-                              "start_phase": phases[i]}))  # fmt: skip
+        summary = {"termination": causes[i], "reward_sums": totals[i], "start_phase": phases[i]}
+        if sim.sensing is not None:
+            summary["odometry_error"] = np.array(odometry_error[i]).reshape(-1, 2)
+        out.append((rollout, summary))
     return out
 
 

@@ -375,10 +375,39 @@ def evaluate_conditions(
             "fell": [bool(m["fell"]) for m in metrics],
             "episodes_met": [cond.judge([m])[1] for m in metrics],  # each episode by the rule
         }
+        errors = [info["odometry_error"] for _, info in episodes if "odometry_error" in info]
+        if errors:
+            row["odometry_error_mps"] = odometry_error_summary(np.concatenate(errors))
         results.append(row)
         if log is not None:
             log(row)
     return results
+
+
+def odometry_error_summary(error: np.ndarray) -> dict:
+    """(k, 2) leg odometry minus true cycle-mean (v_x, v_y) [m/s] -> mean (the bias), mean |e|
+    and the 95th percentile of |e|, each [v_x, v_y], rounded to the millimetre per second."""
+    if len(error) == 0:
+        return {"bias": None, "mean_abs": None, "p95_abs": None}
+    r = lambda a: [round(float(v), 3) for v in a]  # noqa: E731
+    return {"bias": r(error.mean(0)), "mean_abs": r(np.abs(error).mean(0)),
+            "p95_abs": r(np.percentile(np.abs(error), 95, axis=0))}  # fmt: skip
+
+
+def odometry_table(results: list[dict]) -> str:
+    """Markdown: each row's leg odometry error (rows without one are left out)."""
+    lines = [
+        "| condition | bias v_x | bias v_y | mean abs v_x | mean abs v_y | p95 abs v_x | "
+        "p95 abs v_y |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results:
+        e = r.get("odometry_error_mps")
+        if not e or e["bias"] is None:
+            continue
+        cells = [*e["bias"], *e["mean_abs"], *e["p95_abs"]]
+        lines.append(f"| {r['condition']} | " + " | ".join(f"{v:+.3f}" for v in cells) + " |")
+    return "\n".join(lines) if len(lines) > 2 else ""
 
 
 def markdown_table(results: list[dict]) -> str:
