@@ -246,9 +246,11 @@ def sensor_metadata() -> dict:
         "scales": {n.lower(): getattr(sensors, n) for n in names},
         "layout": {k: [s.start, s.stop] for k, s in sensors.ROBOT_OBS_LAYOUT.items()},
         "axes": "torso: x forward, y left, z up; the CM-730 board axes are mapped by the runtime",
-        "odometry": {"window_steps": leg_odometry.NUM_PHASES,
-                     "sole_point_m": leg_odometry.SOLE_POINT.tolist(),
-                     "chain": list(leg_odometry.LEG_CHAIN)},  # fmt: skip
+        "odometry": {
+            "window_steps": leg_odometry.NUM_PHASES,
+            "sole_point_m": leg_odometry.SOLE_POINT.tolist(),
+            "chain": list(leg_odometry.LEG_CHAIN),
+        },  # fmt: skip
         "note": "Controller.step_raw(ticks, gyro_counts, accel_counts, command) builds the input",
     }
 
