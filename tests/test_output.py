@@ -222,3 +222,16 @@ def test_no_progress_bar_reaches_a_pipe(tiny_policy):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "it/s" not in proc.stderr and "step/s" not in proc.stderr and "%|" not in proc.stderr
+
+
+def test_the_demo_of_a_commanded_walk_prints_its_command_and_body_frame_speeds(tmp_path, capsys):
+    # The side-by-side table is the straight-line one; a commanded walk's demo adds what it was
+    # asked (its evaluation command, 0.3 0 0) and what it did in its own frame.
+    from lorm.demo import run_demo
+
+    results = run_demo(tmp_path / "demo", steps=40, video=False, policy="walk")
+    out = capsys.readouterr().out
+    assert "walk (commanded):" in out
+    assert "v_x 0.300 m/s, v_y 0.000 m/s, ω_z 0.000 rad/s (held)" in out
+    vx = results["walk"]["mean_body_vx_mps"]
+    assert f"v_x {vx:.3f} m/s" in out.split("walk (commanded):")[1]

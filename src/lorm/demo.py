@@ -22,6 +22,7 @@ from tqdm import tqdm
 from lorm.evaluation.engine import evaluate_engine
 from lorm.evaluation.metrics import compute_metrics, format_table
 from lorm.evaluation.runner import evaluation_config, run_episode
+from lorm.evaluation.text import commanded, format_command
 from lorm.policies import load_policy, resolve_policy_path, shipped_policies
 from lorm.robot.model import build_model
 from lorm.terrain import TerrainConfig
@@ -96,6 +97,8 @@ def run_demo(
             results[pol.name] = compute_metrics(rollout)
     print()
     print(format_table(results))
+    if pol is not None and commanded(results[pol.name]):  # what the policy was asked, what it did
+        print(f"\n{pol.name} (commanded):\n" + format_command(results[pol.name]))
     if have_policy:
         shipped = str(policy) in shipped_policies()
         print("\n" + textwrap.fill(seed_note(str(policy), steps, shipped), 100))

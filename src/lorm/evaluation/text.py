@@ -89,6 +89,12 @@ def _command_rows(m: Mapping) -> list[tuple[str, str]]:
     return rows
 
 
+def format_command(m: Mapping) -> str:
+    """The commanded rows alone of :func:`format_metrics` (command, body-frame speeds, yaw rate,
+    tracking, net displacement): what a side-by-side straight-line table leaves out."""
+    return "\n".join(f"{label:{LABEL_WIDTH}s} {value}" for label, value in _command_rows(m))
+
+
 def _straight_rows(m: Mapping) -> list[tuple[str, str]]:
     rows = [
         ("mean speed", _number(m.get("mean_speed_mps"), ".3f", "m/s") + " along the start heading"),
