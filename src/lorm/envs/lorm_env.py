@@ -117,6 +117,34 @@ class LormEnv(gym.Env):
     ``info`` adds ``reward_r_vx``, ``reward_r_vy``, ``reward_r_wz``, ``command`` (3) and
     ``body_velocity`` (forward step / dt, v̄_y, ω̄_z).
 
+    ## Observation "robot" (ours: what a Darwin-OP measures; task "command" only)
+    ``observation="robot"`` gives the policy only what the robot's 20 encoders and CM-730 IMU
+    measure, read as the robot reads them (:mod:`lorm.envs.robot_obs`), and the value function
+    the privileged state (asymmetric actor-critic, :mod:`lorm.training.asymmetric`; an export
+    keeps the actor alone). ``Box(-inf, inf, (177,))`` = actor (0-99) | critic (100-176):
+
+    | index | part | unit |
+    |-------|------|------|
+    | 0-19 | encoder angles (4096 ticks per turn; per-episode offsets ``randomization.joint_offset``) | rad |
+    | 20-39 | joint rates: difference of successive encoder angles / 32 ms | rad/s |
+    | 40-42 | gyro (10-bit counts, ±1600 °/s; 32 ms mean, noise, per-episode bias, board tilt ``imu_tilt``) | rad/s |
+    | 43-45 | gravity estimate: unit "up" in torso axes, complementary filter of accelerometer and gyro | 1 |
+    | 46 | heading: integrated yaw rate minus integrated commanded ω_z (drifts with the gyro's bias) | rad |
+    | 47-48 | leg odometry (:mod:`lorm.leg_odometry`): cycle-mean v_x, v_y of the torso in its level frame, from the stance leg's kinematics | m/s |
+    | 49-60 | previous action (residual bias / action_scale) | 1 |
+    | 61-95 | reference state of the phase, as in the 71-D observation | |
+    | 96 | the phase (0-17) | 1 |
+    | 97-99 | the command (v_x, v_y, ω_z) | m/s, rad/s |
+    | 100-173 | critic: the 74-D observation of task "command" without noise (Table 2's state) | |
+    | 174-176 | critic: the true cycle-mean velocity (v̄_x, v̄_y, ω̄_z) | m/s, rad/s |
+
+    The readings carry an observation latency of U(``obs_latency``) control steps (the previous
+    and current readings interpolated), and are quantized to ticks and counts; the same
+    :class:`lorm.sensors.RobotObserver` turns them into the actor's input in the simulation and
+    in :meth:`lorm.controller.Controller.step_raw` on the robot. With state-action symmetry the
+    sensor part and the command are mirrored at phases 9-17 (joints swap sides; the gyro's x, z,
+    gravity's y, the heading, the odometry's v_y flip).
+
     ## Domain Randomization
     Off by default and for the paper's tasks. ``randomization=RandomizationConfig(...)`` draws,
     per simulation at every reset, link masses, contact friction, servo kp, joint damping and
