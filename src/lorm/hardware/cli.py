@@ -248,7 +248,9 @@ def policy_p_gain(controller) -> int:
 
 
 # --- commands ----------------------------------------------------------------------------------------
-def _command_source(args):
+def _command_source(args, ranges=None):
+    """The run's command: ``--command-schedule``, ``--keyboard`` (within ``ranges``, see
+    :class:`_Keyboard`) or ``--command``."""
     from lorm.hardware.loop import constant_command, schedule_command
 
     if args.command_schedule is not None:
@@ -256,7 +258,7 @@ def _command_source(args):
     if args.keyboard:
         if not sys.stdin.isatty():
             raise UsageError("--keyboard needs a terminal on stdin")
-        return _Keyboard()
+        return _Keyboard(ranges)
     command = args.command if args.command is not None else (0.0, 0.0, 0.0)
     if not all(math.isfinite(v) for v in command):
         raise UsageError(f"--command {command}: three finite numbers VX VY WZ")
@@ -277,17 +279,54 @@ def _read_schedule(path: str):
         raise UsageError(str(exc)) from None
 
 
+COMMAND_RANGE_KEYS = ("vx_range", "vy_range", "wz_range")  # env_config.command: v_x, v_y, ω_z
+
+
+def command_ranges(controller) -> np.ndarray:
+    """(3, 2) low, high of v_x, v_y [m/s] and ω_z [rad/s]: the command ranges the policy was
+    trained with (its metadata's ``env_config.command``); UsageError where the metadata lacks
+    them."""
+    meta = getattr(controller, "meta", {}) or {}
+    command = (meta.get("env_config") or {}).get("command") or {}
+    try:
+        ranges = np.array([command[k] for k in COMMAND_RANGE_KEYS], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        ranges = None
+    if ranges is None or ranges.shape != (3, 2) or not np.all(ranges[:, 0] <= ranges[:, 1]):
+        raise UsageError(f"--keyboard: the policy's metadata has no command ranges "
+                         f"(env_config.command {', '.join(COMMAND_RANGE_KEYS)})")  # fmt: skip
+    return ranges
+
+
 class _Keyboard:
-    """The command from single keys on the terminal (see ``--keyboard``), read by a thread."""
+    """The command from single keys on the terminal (see ``--keyboard``), read by a thread; each
+    axis stays within ``ranges`` ((3, 2) low, high: :func:`command_ranges`, the ranges the policy
+    was trained with; None: unbounded). Each key prints the command, clamped, on stderr."""
 
     STEPS = {"w": (0, 0.05), "s": (0, -0.05), "a": (1, 0.025), "d": (1, -0.025),
              "q": (2, 0.1), "e": (2, -0.1)}  # fmt: skip
+    AXES = ("v_x", "v_y", "ω_z")
 
-    def __init__(self):
+    def __init__(self, ranges=None):
         import threading
 
         self.command = np.zeros(3)
+        self.ranges = (np.array([[-np.inf, np.inf]] * 3) if ranges is None
+                       else np.asarray(ranges, dtype=np.float64))  # fmt: skip
         threading.Thread(target=self._read, daemon=True).start()
+
+    def press(self, key: str) -> int | None:
+        """Apply one key; the axis (0 v_x, 1 v_y, 2 ω_z) it would have taken past its range."""
+        if key == " ":
+            self.command[:] = 0.0
+        elif key in self.STEPS:
+            axis, step = self.STEPS[key]
+            low, high = self.ranges[axis]
+            wanted = round(self.command[axis] + step, 4)
+            self.command[axis] = min(max(wanted, low), high)
+            if self.command[axis] != wanted:
+                return axis
+        return None
 
     def _read(self):
         import termios
@@ -299,13 +338,13 @@ class _Keyboard:
             tty.setcbreak(fd)
             while True:
                 key = sys.stdin.read(1)
-                if key == " ":
-                    self.command[:] = 0.0
-                elif key in self.STEPS:
-                    axis, step = self.STEPS[key]
-                    self.command[axis] = round(self.command[axis] + step, 4)
+                if not key:  # the terminal closed
+                    return
+                axis = self.press(key)
+                note = "" if axis is None else f" ({self.AXES[axis]} at its trained limit)"
                 print(f"\rcommand {self.command[0]:+.2f} {self.command[1]:+.3f} "
-                      f"{self.command[2]:+.2f}   ", end="", file=sys.stderr, flush=True)  # fmt: skip
+                      f"{self.command[2]:+.2f}{note:<28}", end="", file=sys.stderr,
+                      flush=True)  # fmt: skip
         finally:
             termios.tcsetattr(fd, termios.TCSADRAIN, old)
 
@@ -403,6 +442,7 @@ def cmd_run(args) -> None:
     bus = open_port(args.port, args.baud, args.reply_timeout_ms)  # sends nothing
     try:
         controller = load_controller(args.policy)
+        ranges = command_ranges(controller) if args.keyboard else None
     except UsageError:
         bus.close()
         raise
@@ -412,7 +452,7 @@ def cmd_run(args) -> None:
                          p_gain=policy_p_gain(controller))  # fmt: skip
     find_cm730(bus)
     if args.keyboard:
-        commands = _command_source(args)
+        commands = _command_source(args, ranges)  # within the trained command ranges
     try:
         stop = run_robot(controller, bus, commands, options, log_path,
                          {"policy": args.policy, "port": args.port})  # fmt: skip
