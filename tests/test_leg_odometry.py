@@ -59,6 +59,21 @@ def test_level_frame_by_hand():
     assert f @ np.array([0.0, 0.0, -1.0]) == pytest.approx([-math.sin(0.1), 0, -math.cos(0.1)])
 
 
+def test_a_pitching_torso_over_a_fixed_foot_by_hand():
+    # The torso pitches nose-up (a rotation about -y: the gyro reads ω = (0, -0.5, 0) rad/s) about
+    # the stance sole, which holds still in torso axes (dp = 0) at p = (-0.005, 0.037, -0.3417):
+    # ω × p = (ω_y p_z - ω_z p_y, ω_z p_x - ω_x p_z, ω_x p_y - ω_y p_x)
+    #       = (-0.5 * -0.3417, 0, 0.5 * -0.005) = (0.17085, 0, -0.0025),
+    # v = -dp/dt - ω × p = (-0.17085, 0, 0.0025): the torso's origin, 0.34 m above the foot, moves
+    # backward as the torso turns nose-up over it. Upright, the level frame is the torso's.
+    odo = LegOdometry(1, DT)
+    up = np.array([[0.0, 0.0, 1.0]])
+    q0 = _q(LegLowerR=-0.05)
+    odo.reset([0], q0, up)
+    odo.update(q0, up, np.array([[0.0, -0.5, 0.0]]))
+    assert odo.velocity()[0] == pytest.approx([-0.17085, 0.0], abs=1e-9)
+
+
 def test_velocity_from_the_stance_foot_by_hand():
     # Both soles at z -0.3417; the left one 1 mm lower (stance). It moves 6.4 mm backward in one
     # 32 ms step: the torso goes forward at 0.0064 / 0.032 = 0.2 m/s; the mean over one step is
@@ -70,27 +85,28 @@ def test_velocity_from_the_stance_foot_by_hand():
     # Move the left sole 6.4 mm back: hip pitch by asin(-0.0064 / 0.2195) with both knees kept.
     a = math.asin(-0.0064 / 0.2195)
     q1 = _q(LegLowerR=-0.05, LegUpperL=a)
-    odo.update(q1, up, np.zeros(1))
+    odo.update(q1, up, np.zeros((1, 3)))
     p0, p1 = sole_points(q0)[0, 1], sole_points(q1)[0, 1]
     assert p1[0] - p0[0] == pytest.approx(-0.0064, abs=1e-12)
     assert odo.velocity()[0] == pytest.approx([0.2, 0.0], abs=1e-9)
     # A second step with no motion: the mean over two steps is 0.1 m/s.
-    odo.update(q1, up, np.zeros(1))
+    odo.update(q1, up, np.zeros((1, 3)))
     assert odo.velocity()[0] == pytest.approx([0.1, 0.0], abs=1e-9)
 
 
 def test_turning_about_the_stance_foot_by_hand():
     # The torso turns at ω = 0.5 rad/s about the vertical through the stance (left) sole, which
-    # lies under the left hip yaw axis at P = (-0.005, 0.037): the hip yaw (PelvYL, about -z) turns
-    # by +ω dt, the sole stays where it is in torso axes (ΔP = 0), and the torso's origin orbits
-    # the foot: v = -ω ẑ × P = ω (p_y, -p_x) = 0.5 (0.037, 0.005) = (0.0185, 0.0025) m/s.
+    # lies under the left hip yaw axis at p = (-0.005, 0.037, -0.3417): the hip yaw (PelvYL, about
+    # -z) turns by +ω dt, the sole stays where it is in torso axes (dp = 0), and the torso's origin
+    # orbits the foot: v = -ω × p = -(0, 0, ω) × p = ω (p_y, -p_x, 0) = 0.5 (0.037, 0.005) =
+    # (0.0185, 0.0025) m/s.
     odo = LegOdometry(1, DT)
     up = np.array([[0.0, 0.0, 1.0]])
     q0 = _q(LegLowerR=-0.05)
     odo.reset([0], q0, up)
     w = 0.5
     q1 = _q(LegLowerR=-0.05, PelvYL=w * DT)
-    odo.update(q1, up, np.array([w]))
+    odo.update(q1, up, np.array([[0.0, 0.0, w]]))
     assert odo.velocity()[0] == pytest.approx([0.5 * 0.037, 0.5 * 0.005], abs=1e-9)
 
 
@@ -99,11 +115,11 @@ def test_step_where_the_stance_foot_changes_repeats_the_last():
     up = np.array([[0.0, 0.0, 1.0]])
     odo.reset([0], _q(LegLowerR=-0.05), up)
     a = math.asin(-0.0064 / 0.2195)
-    odo.update(_q(LegLowerR=-0.05, LegUpperL=a), up, np.zeros(1))  # 0.2 m/s on the left foot
+    odo.update(_q(LegLowerR=-0.05, LegUpperL=a), up, np.zeros((1, 3)))  # 0.2 m/s on the left foot
     # Now the left knee bends by 0.2 (left sole at -0.2152 - 0.1265 cos 0.2 = -0.339223) and the
     # right leg straightens (-0.3417, lower): the lower foot changes, and that step repeats
     # 0.2 m/s, whatever the feet did (the right sole moved 0.1265 sin 0.05 = 6.3 mm back).
-    odo.update(_q(LegLowerL=0.2), up, np.zeros(1))
+    odo.update(_q(LegLowerL=0.2), up, np.zeros((1, 3)))
     assert odo.velocity()[0] == pytest.approx([0.2, 0.0], abs=1e-9)
 
 

@@ -1,4 +1,4 @@
-"""Leg odometry: the torso's horizontal velocity from the encoders and the gravity estimate.
+"""Leg odometry: the torso's horizontal velocity from the encoders, the gyro and the gravity estimate.
 
 What a Darwin-OP can know of its own speed. The foot on the ground does not move; seen from the
 torso it moves backward as fast as the torso moves forward. So, each 32 ms control step:
@@ -8,15 +8,17 @@ torso it moves backward as fast as the torso moves forward. So, each 32 ms contr
    FACTS §1a offsets and axes; each body frame is axis-aligned with the torso at the zero pose,
    so a joint turns its body about its axis and the next joint point sits at the link's offset)
    gives each sole point (:data:`SOLE_POINT` below the ankle) in torso axes;
-2. the level frame: z along the gravity estimate ("up", :class:`lorm.sensors.RobotObserver`), x
-   the torso's x projected on the horizontal plane. Sole points are expressed in it;
-3. the stance foot is the lower of the two. With P its position in the level frame and ω_z the
-   yaw rate (the gyro about "up"), a foot fixed on the ground gives the torso velocity
-   v = -dP/dt - ω_z ẑ × P, dP taken between this step and the last for that same foot:
-   v_x = -ΔP_x/dt + ω_z P_y, v_y = -ΔP_y/dt - ω_z P_x. At a step where the lower foot changes
-   the new stance foot was still landing (moving) during the step, so that step repeats the last
-   step's v (with the shipped paper-state walk at 0.3 m/s these one-in-nine steps read the foot
-   moving at 0.42 m/s on average, and biased the estimate by -0.05 m/s);
+2. the stance foot is the lower of the two in the level frame (z along the gravity estimate "up"
+   of :class:`lorm.sensors.RobotObserver`, x the torso's x made horizontal);
+3. a foot fixed on the ground, at p in torso axes, gives the torso's velocity in torso axes
+   v = -dp/dt - ω × p (ω the gyro, torso axes), dp taken between this step and the last for
+   that same foot; v is then expressed in the level frame and its horizontal part kept. The
+   rotation comes from the gyro, not from differences of the gravity estimate (which is noisy
+   from step to step: on a walk's raw readings that form read 30-40 % larger errors). At a step
+   where the lower foot changes the new stance foot was still landing (moving) during the step,
+   so that step repeats the last step's v (with the shipped paper-state walk at 0.3 m/s these
+   one-in-nine steps read the foot moving at 0.42 m/s on average, and biased the estimate by
+   -0.05 m/s);
 4. the estimate is the mean of the last :data:`NUM_PHASES` steps' v (one reference cycle,
    0.576 s; fewer at an episode's start), the same window as the true cycle-mean velocity the
    critic and the rewards read (:mod:`lorm.envs.core`).
@@ -100,31 +102,38 @@ def level_frame(up: np.ndarray) -> np.ndarray:
 class LegOdometry:
     """The cycle-mean horizontal velocity (v_x, v_y) [m/s] of N robots in their level frames."""
 
-    STATE = ("feet", "stance", "last", "history", "count")
+    STATE = ("feet", "stance", "last", "history", "count")  # feet: sole points, torso axes
 
     def __init__(self, num: int, dt: float):
         self.dt = dt
-        self.feet = np.zeros((num, 2, 3))  # last step's sole points in the level frame
+        self.feet = np.zeros((num, 2, 3))  # last step's sole points in torso axes
         self.stance = np.zeros(num)  # last step's lower sole (0 right, 1 left)
         self.last = np.zeros((num, 2))  # last step's velocity
         self.history = np.zeros((num, NUM_PHASES, 2))  # per-step velocities, ring buffer
         self.count = np.zeros(num)  # steps since the episode started
 
     def reset(self, ids, q: np.ndarray, up: np.ndarray) -> None:
-        self.feet[ids] = np.einsum("nij,nkj->nki", level_frame(up), sole_points(q))
-        self.stance[ids] = np.argmin(self.feet[ids, :, 2], axis=1)
+        self.feet[ids] = sole_points(q)
+        self.stance[ids] = self._lower(self.feet[ids], level_frame(up))
         self.last[ids] = 0.0
         self.history[ids] = 0.0
         self.count[ids] = 0.0
 
-    def update(self, q: np.ndarray, up: np.ndarray, yaw_rate: np.ndarray) -> None:
-        """One control step of all N robots: encoder angles, gravity estimate, yaw rate [rad/s]."""
-        feet = np.einsum("nij,nkj->nki", level_frame(up), sole_points(q))
+    @staticmethod
+    def _lower(feet: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        """(N,) index of the lower sole (0 right, 1 left) in the level ``frame``."""
+        return np.argmin(np.einsum("nj,nkj->nk", frame[:, 2], feet), axis=1)
+
+    def update(self, q: np.ndarray, up: np.ndarray, gyro: np.ndarray) -> None:
+        """One control step of all N robots: (N, 20) encoder angles [rad], (N, 3) gravity
+        estimate (unit, torso axes), (N, 3) gyro [rad/s] (torso axes)."""
+        feet = sole_points(q)
+        frame = level_frame(up)
         rows = np.arange(len(feet))
-        stance = np.argmin(feet[:, :, 2], axis=1)  # the lower sole
+        stance = self._lower(feet, frame)
         p, p_prev = feet[rows, stance], self.feet[rows, stance]
-        d = (p - p_prev) / self.dt
-        v = np.stack([-d[:, 0] + yaw_rate * p[:, 1], -d[:, 1] - yaw_rate * p[:, 0]], axis=1)
+        v_torso = -(p - p_prev) / self.dt - np.cross(gyro, p)
+        v = np.einsum("nij,nj->ni", frame, v_torso)[:, :2]
         v = np.where((stance != self.stance)[:, None], self.last, v)
         self.stance, self.last = stance.astype(np.float64), v
         slot = (self.count % NUM_PHASES).astype(np.int64)

@@ -34,8 +34,8 @@ gravity         3    unit "up" vector in torso axes: a complementary filter of t
 heading         1    integrated yaw rate (gyro about the gravity estimate) minus the  rad
                      integrated commanded turn rate; drifts with the gyro's bias
 velocity        2    leg odometry (:mod:`lorm.leg_odometry`): the cycle-mean v_x, v_y    m/s
-                     of the torso in its level frame, from the encoders, the gravity
-                     estimate and the gyro's yaw rate
+                     of the torso in its level frame, from the encoders, the gyro and
+                     the gravity estimate
 prev_action     12   the previous step's residual bias / action_scale (body frame)   1
 ==============  ===  ==============================================================  =======
 """
@@ -233,7 +233,7 @@ class RobotObserver:
         yaw_rate = np.sum(w * self.up, axis=-1)  # the rate about the world's vertical
         command = np.asarray(command, dtype=np.float64)
         self.heading = wrap_angle(self.heading + (yaw_rate - command[:, 2]) * dt)
-        self.odometry.update(q, self.up, yaw_rate)
+        self.odometry.update(q, self.up, w)
 
     def set_action(self, ids, action_body) -> None:
         """The residual bias sent this step, over action_scale, in the body frame (not mirrored)."""
