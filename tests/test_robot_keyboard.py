@@ -124,6 +124,8 @@ def test_keys_on_a_terminal_steer_the_logged_command_within_the_trained_ranges(
     assert "command +0.30 +0.000 +0.10" in printed
     assert "command +0.60 +0.000 +0.10 (v_x at its trained limit)" in printed
     assert "command +0.60 -0.100 -0.50 (ω_z at its trained limit)" in printed
+    # The run's stop line is a line of its own, not appended to the last command.
+    assert any(line.startswith("lorm robot run: stop:") for line in err.split("\n")), err[-300:]
 
 
 def test_keyboard_without_a_terminal_is_one_line_exit_2_and_nothing_sent(tmp_path, keyboard_policy):

@@ -458,6 +458,8 @@ def cmd_run(args) -> None:
                          {"policy": args.policy, "port": args.port})  # fmt: skip
     finally:
         bus.close()
+    if args.keyboard:  # the keyboard's command line ends with a carriage return, not a newline
+        print(file=sys.stderr)
     finish(stop, log_path)
 
 
