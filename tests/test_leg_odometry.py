@@ -143,3 +143,29 @@ def test_observer_carries_the_odometry_and_mirrors_it():
     got = obs.observation()[0, lay["velocity"]]
     assert got[0] == pytest.approx(0.2195 * math.sin(4 * 2 * math.pi / 4096) / DT, rel=2e-3)
     assert got[1] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_error_summary_by_hand():
+    from lorm.evaluation.walk_conditions import odometry_error_summary, odometry_table
+
+    # Errors (v_x, v_y): (0.1, -0.2), (-0.1, 0.0): bias (0, -0.1); mean |e| (0.1, 0.1); the 95th
+    # percentile of |e| by linear interpolation between the two sorted values: v_x 0.1, v_y
+    # 0 + 0.95 * 0.2 = 0.19.
+    e = odometry_error_summary(np.array([[0.1, -0.2], [-0.1, 0.0]]))
+    assert e == {"bias": [0.0, -0.1], "mean_abs": [0.1, 0.1], "p95_abs": [0.1, 0.19]}
+    table = odometry_table([{"condition": "plain", "odometry_error_mps": e}, {"condition": "x"}])
+    assert table.splitlines()[-1] == "| plain | +0.000 | -0.100 | 0.100 | 0.100 | 0.100 | 0.190 |"
+    assert odometry_table([{"condition": "x"}]) == ""  # a paper-state walk: no table
+
+
+def test_an_episode_on_robot_observations_records_the_odometrys_error():
+    from lorm.envs.config import LormConfig
+    from lorm.evaluation.runner import run_episodes, zero_policy
+
+    cfg = LormConfig(task="command", observation="robot", command={"fixed": (0.1, 0.0, 0.0)})
+    ((rollout, info),) = run_episodes(zero_policy, cfg, steps=30, seeds=[0])
+    # From step 18 (a whole cycle) to the last recorded step, one (v_x, v_y) error per step.
+    assert info["odometry_error"].shape == (rollout.steps - 17, 2)
+    assert np.all(np.abs(info["odometry_error"]) < 1.0)  # m/s: an estimate, not noise
+    paper = LormConfig(task="command", command={"fixed": (0.1, 0.0, 0.0)})
+    assert "odometry_error" not in run_episodes(zero_policy, paper, steps=5, seeds=[0])[0][1]

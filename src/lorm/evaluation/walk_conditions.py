@@ -405,8 +405,10 @@ def odometry_table(results: list[dict]) -> str:
         e = r.get("odometry_error_mps")
         if not e or e["bias"] is None:
             continue
-        cells = [*e["bias"], *e["mean_abs"], *e["p95_abs"]]
-        lines.append(f"| {r['condition']} | " + " | ".join(f"{v:+.3f}" for v in cells) + " |")
+        cells = [f"{v:+.3f}" for v in e["bias"]] + [
+            f"{v:.3f}" for v in e["mean_abs"] + e["p95_abs"]
+        ]
+        lines.append(f"| {r['condition']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) if len(lines) > 2 else ""
 
 
