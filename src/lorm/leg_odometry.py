@@ -31,6 +31,8 @@ them against the true velocity (``bench/evaluate_walk.py``). Numpy only, like :m
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from lorm.robot.constants import ANKLE_LENGTH, JOINT_INDEX, NUM_PHASES
@@ -39,6 +41,7 @@ LEG_CHAIN = ("PelvY", "Pelv", "LegUpper", "LegLower", "Ankle", "Foot")  # torso 
 SOLE_POINT = np.array([0.0, 0.0, -ANKLE_LENGTH])  # [m] in the foot's frame, below the ankle
 
 
+@functools.cache  # the link table is read once, on the first call
 def _chains() -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """side -> (joint indices (6,), offsets (6, 3), unit axes (6, 3)) of that leg."""
     from lorm.robot.model import LEFT_LINKS
@@ -54,9 +57,6 @@ def _chains() -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     return out
 
 
-_CHAINS: dict | None = None
-
-
 def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """(N, 3, 3) rotations by ``angle`` (N,) about the unit ``axis`` (3,) (Rodrigues)."""
     k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
@@ -67,14 +67,12 @@ def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 def foot_frames(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(N, 20) joint angles [rad] -> the feet's (N, 2, 3) positions (their ankle points) and
     (N, 2, 3, 3) orientations in torso axes, (right, left)."""
-    global _CHAINS
-    if _CHAINS is None:
-        _CHAINS = _chains()
+    chains = _chains()
     q = np.atleast_2d(np.asarray(q, dtype=np.float64))
     n = len(q)
     out, rots = np.empty((n, 2, 3)), np.empty((n, 2, 3, 3))
     for k, side in enumerate(("R", "L")):
-        idx, offsets, axes = _CHAINS[side]
+        idx, offsets, axes = chains[side]
         rot = np.tile(np.eye(3), (n, 1, 1))
         pos = np.zeros((n, 3))
         for j in range(len(idx)):
