@@ -409,6 +409,23 @@ def test_full_latency_applies_the_previous_targets_for_the_whole_step():
     np.testing.assert_array_equal(late.ctrl, first)  # ... acted during step 2
 
 
+def test_action_latency_alone_is_drawn_on_the_nominal_robot():
+    """Action latency with no other randomization (an evaluation row on one ground, the nominal
+    model): every episode's latency is the configured one, 1 step = all 8 substeps, and the first
+    step acts with the reset's targets. (Once, no randomizer was built without a model term or a
+    second ground, and the latency was silently 0.)"""
+    rz = RandomizationConfig(latency_min=1.0, latency_max=1.0)
+    cfg = _cmd(seed=0, command=CommandConfig(fixed=(0.2, 0, 0)), randomization=rz)
+    late, now = LormBatch(cfg, num_envs=2), LormBatch(cfg, num_envs=2)
+    late.reset()
+    now.reset()
+    assert late.latency.tolist() == [8, 8]
+    now.latency[:] = 0
+    late.step(np.full((2, 12), 0.3))
+    now.step(np.zeros((2, 12)))  # the reset's targets, at once
+    np.testing.assert_array_equal(late.qpos, now.qpos)  # the new targets did not act yet
+
+
 def test_observation_noise_only_changes_the_observation():
     quiet = _cmd(seed=0, command=CommandConfig(fixed=(0.2, 0, 0)))
     noisy = dataclasses.replace(quiet, randomization=RandomizationConfig(obs_noise=1.0))

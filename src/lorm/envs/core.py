@@ -110,7 +110,9 @@ class LormBatch:
         self.time, self.xfrc = b.bind("time"), b.bind("xfrc_applied")
         self.xpos, self.subtree_com = b.bind("xpos"), b.bind("subtree_com")
         self.randomizer = None
-        if rz.model_terms or len(terrain_geoms) > 1:
+        # The randomizer also draws the action latency: it must exist when only that is on (an
+        # evaluation's latency row on the nominal robot and one ground).
+        if rz.model_terms or len(terrain_geoms) > 1 or rz.latency_max > 0:
             self.randomizer = DomainRandomizer(
                 b, self.model, rz, self.index.joint_qvel, terrain_geoms, config.substeps
             )
