@@ -643,3 +643,38 @@ def test_examples_schedule_is_the_evaluated_one():
 
     path = Path(__file__).resolve().parent.parent / "examples" / "walk-schedule.txt"
     assert read_command_schedule(str(path)) == WALK_SCHEDULE
+
+
+def test_the_sensor_curriculum_is_off_before_its_start_and_full_at_its_end():
+    """sensor_ramp (start, end) = (100, 300): strength 0 until 100 training samples, 0.5 at 200,
+    1 from 300; the grounds' and model's curriculum (ramp_steps) does not move it, and outside
+    training (curriculum_steps None) everything is at full size."""
+    rz = RandomizationConfig(
+        latency_min=1.0,
+        latency_max=1.0,
+        joint_offset=0.05,
+        obs_latency=(1.0, 1.0),
+        ramp_steps=1000,
+        sensor_ramp=(100, 300),
+        mass_scale=(0.9, 1.1),
+    )
+    sim = LormBatch(_cmd(seed=0, observation="robot", randomization=rz), num_envs=2)
+    for steps, want in ((None, 1.0), (0, 0.0), (100, 0.0), (200, 0.5), (300, 1.0), (900, 1.0)):
+        sim.curriculum_steps = steps
+        assert sim.sensor_strength == want
+    sim.curriculum_steps = 200
+    assert sim.strength == 0.2  # 200 of ramp_steps 1000
+    sim.reset()
+    assert sim.sensing.obs_delay.tolist() == [0.5, 0.5]  # U(1, 1) × 0.5
+    assert sim.latency.tolist() == [4, 4]  # half of the 8 substeps of a step
+    assert np.all(np.abs(sim.sensing.joint_offset) <= 0.025)
+    sim.curriculum_steps = 50
+    sim.reset()
+    assert not sim.sensing.obs_delay.any() and not sim.latency.any()
+    assert not sim.sensing.joint_offset.any()
+
+
+@pytest.mark.parametrize("ramp", [(5, 5), (10, 3), (-1, 4), (0.5, 2), (1,)])
+def test_a_bad_sensor_curriculum_is_refused_with_its_name(ramp):
+    with pytest.raises(ValueError, match="randomization.sensor_ramp"):
+        RandomizationConfig(sensor_ramp=ramp)

@@ -335,7 +335,13 @@ class RandomizationConfig:
     widens linearly from the model's value to its full width, the latency, observation noise and
     push forces grow from 0, and an episode draws from ``terrains`` (else the first one) with odds
     growing from 0 to 1. Training tells the env how far it is (``LormBatch.curriculum_steps``);
-    outside training (or with 0) everything is at full strength."""
+    outside training (or with 0) everything is at full strength.
+
+    ``sensor_ramp`` = (start, end) > (0, 0) gives the robot's input and output its own curriculum
+    (ours): the observation latency, the joint offsets, the IMU tilt, the sensor noise and biases
+    and the action latency are off until ``start`` training samples and grow linearly to full at
+    ``end``, whatever ``ramp_steps`` does; so a network can learn to follow its command with
+    perfect sensors first. (0, 0): they follow ``ramp_steps`` like everything else."""
 
     mass_scale: tuple[float, float] = (1.0, 1.0)  # × every link's mass and inertia
     friction: tuple[float, float] = (1.0, 1.0)  # sliding friction of every contact (model: 1)
@@ -352,12 +358,23 @@ class RandomizationConfig:
     terrains: tuple[TerrainConfig, ...] = ()
     terrain_weights: tuple[float, ...] = ()  # relative odds of each terrain, () = equal odds
     ramp_steps: int = 0  # [training samples] curriculum length, 0 = full strength from the start
+    sensor_ramp: tuple[int, int] = (0, 0)  # [training samples] the sensor model's own curriculum
 
     def __post_init__(self) -> None:
         if not is_integer(self.ramp_steps) or self.ramp_steps < 0:
             raise ValueError(
                 f"randomization.ramp_steps must be an integer >= 0; got {self.ramp_steps!r}"
             )
+        ramp = self.sensor_ramp
+        if not (
+            isinstance(ramp, tuple | list) and len(ramp) == 2 and all(is_integer(r) for r in ramp)
+            and 0 <= ramp[0] <= ramp[1] and (ramp[1] > ramp[0] or ramp[1] == 0)
+        ):  # fmt: skip
+            raise ValueError(
+                "randomization.sensor_ramp must be two integers 0 <= start < end training "
+                f"samples, or [0, 0] (off); got {self.sensor_ramp!r}"
+            )
+        object.__setattr__(self, "sensor_ramp", (int(ramp[0]), int(ramp[1])))
         _range(self, "mass_scale", 0.1, 10.0, "randomization.")
         _range(self, "friction", 0.01, 10.0, "randomization.")
         _range(self, "kp_scale", 0.1, 10.0, "randomization.")

@@ -156,6 +156,18 @@ class LormBatch:
         return self._ramp(self.config.randomization.ramp_steps)
 
     @property
+    def sensor_strength(self) -> float:
+        """The sensor model's size in [0, 1] of full (latencies, calibration, sensor noise): its
+        own curriculum (RandomizationConfig.sensor_ramp) where it has one, else the
+        randomization's."""
+        start, end = self.config.randomization.sensor_ramp
+        if end == 0:
+            return self.strength
+        if self.curriculum_steps is None:
+            return 1.0
+        return min(1.0, max(0.0, (self.curriculum_steps - start) / (end - start)))
+
+    @property
     def push_strength(self) -> float:
         """The pushes' size in [0, 1] of full: their own curriculum (PushConfig.ramp_steps) where
         they have one, else the randomization's."""
@@ -374,10 +386,10 @@ class LormBatch:
                 )
         if self.randomizer is not None:
             self.terrain_id[ids], self.latency[ids] = self.randomizer.draw(
-                ids, self.rngs, self.strength
+                ids, self.rngs, self.strength, self.sensor_strength
             )
         if self.sensing is not None:
-            self.sensing.draw(ids, self.strength)
+            self.sensing.draw(ids, self.sensor_strength)
         self.steps[ids] = 0
         if self.commanded:
             self.heading_cmd[ids] = 0.0
@@ -474,7 +486,7 @@ class LormBatch:
             noise = np.empty((len(rows), STATE_DIM))
             for j, i in enumerate(rows):  # each simulation's own generator, in place
                 self.rngs[i].standard_normal(out=noise[j])
-            env_state = env_state + noise * (self.obs_noise * self.strength)
+            env_state = env_state + noise * (self.obs_noise * self.sensor_strength)
         second = self.mirrored(ids)
         if self.symmetric_policy:
             if np.any(second):
@@ -495,7 +507,7 @@ class LormBatch:
             )
             if self.config.randomization.obs_noise > 0:
                 noise = np.stack([self.rngs[i].standard_normal(VELOCITY_DIM) for i in rows])
-                velocity = velocity + noise * (self.velocity_noise * self.strength)
+                velocity = velocity + noise * (self.velocity_noise * self.sensor_strength)
             blocks["velocity"] = velocity
         for name, block in blocks.items():  # both reflect as (v_x, -v_y, -ω_z)
             if self.symmetric_policy:

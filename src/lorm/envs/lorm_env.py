@@ -152,7 +152,11 @@ class LormEnv(gym.Env):
     control latency of up to one step (the previous targets act for the first part of the step),
     Gaussian noise on the observed state (``OBS_NOISE_STD`` × ``obs_noise``) and, with
     ``terrains``, the episode's ground from a list (all laid in one model; a simulation collides
-    with its own only), with equal odds or the odds of ``terrain_weights``.
+    with its own only), with equal odds or the odds of ``terrain_weights``. In training,
+    ``ramp_steps`` grows all of it from nothing (a curriculum); ``sensor_ramp`` = (start, end)
+    (ours) gives the sensor model of observation "robot" (observation and action latency, joint
+    offsets, IMU tilt, sensor noise and biases) its own: off until ``start`` samples, full at
+    ``end``.
 
     ## Arguments
     ``gymnasium.make("lorm/DarwinOP-v0", config=LormConfig(...))`` or keyword overrides of any

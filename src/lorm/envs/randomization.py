@@ -84,21 +84,24 @@ class DomainRandomizer:
         return int(np.searchsorted(cumulative, rng.uniform() * cumulative[-1], side="right"))
 
     def draw(
-        self, ids: np.ndarray, rngs: list, strength: float = 1.0
+        self, ids: np.ndarray, rngs: list, strength: float = 1.0, latency_strength=None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Randomize simulations ``ids``; returns their terrain index and latency [substeps].
-        ``strength`` in [0, 1] (the curriculum) narrows every range toward the model's value."""
+        ``strength`` in [0, 1] (the curriculum) narrows every range toward the model's value;
+        ``latency_strength`` (None: ``strength``) scales the action latency (the sensor model's
+        curriculum, ``RandomizationConfig.sensor_ramp``)."""
         cfg, f = self.config, self.fields
+        late = strength if latency_strength is None else latency_strength
 
         def scaled(r):  # a (low, high) factor range narrowed toward 1
             return (1.0 + strength * (r[0] - 1.0), 1.0 + strength * (r[1] - 1.0))
 
-        if strength < 1.0:
+        if strength < 1.0 or late < 1.0:
             import dataclasses
 
             cfg = dataclasses.replace(
                 cfg, **{n: scaled(getattr(cfg, n)) for n in cfg.model_terms},
-                latency_max=strength * cfg.latency_max, latency_min=strength * cfg.latency_min,
+                latency_max=late * cfg.latency_max, latency_min=late * cfg.latency_min,
             )  # fmt: skip
         terrain = np.zeros(len(ids), dtype=np.int64)
         latency = np.zeros(len(ids), dtype=np.int64)

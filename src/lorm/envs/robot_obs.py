@@ -196,7 +196,7 @@ class RobotSensing:
     def _raw(self, ids, reading: np.ndarray):
         """Noise and quantization: (ticks (n, 20), gyro counts (n, 3), accel counts (n, 3))."""
         rz = self.batch.config.randomization
-        noise = rz.obs_noise * self.batch.strength
+        noise = rz.obs_noise * self.batch.sensor_strength
         gyro, accel = reading[:, NUM_JOINTS : NUM_JOINTS + 3], reading[:, NUM_JOINTS + 3 :]
         if noise > 0:
             white = np.empty((len(reading), 6))
