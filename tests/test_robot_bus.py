@@ -240,8 +240,10 @@ def test_a_servo_silent_from_step_100_stops_within_3_steps_naming_it(tmp_path):
 
 
 def test_corrupt_packets_are_retried_counted_and_the_run_goes_on(tmp_path):
+    # The robot stands (this test is about packets): an open-loop gait in real time tilted past
+    # the 40° limit within 2 s on some runs, its motion depending on the machine's timing.
     with Sim(tmp_path, "--corrupt", "0.01", "--seed", "3") as sim:
-        stop, log = _run(tmp_path, sim, ReferenceController(), seconds=2.0)
+        stop, log = _run(tmp_path, sim, HoldController(), seconds=2.0)
         state = sim.stop()
     assert stop.code == "seconds", stop.message
     counters = log["stop"]["counters"]
