@@ -18,19 +18,28 @@ ROBOT_RANDOMIZATION = {
 }  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def robot_policy(tmp_path_factory):
+def _tiny_robot_walk(run, **env_changes):
     """A walk on robot observations trained for one PPO update (enough for the plumbing)."""
     from lorm.policies import load_policy
     from lorm.training import get_preset, train
 
-    run = tmp_path_factory.mktemp("robot-walk")
     cfg = get_preset(
         "fast", total_steps=1024, num_envs=8, n_steps=128, batch_size=512, checkpoint_every=1024
     )
     env = LormConfig(task="command", observation="robot", max_episode_steps=200,
-                     randomization=ROBOT_RANDOMIZATION)  # fmt: skip
+                     randomization=ROBOT_RANDOMIZATION, **env_changes)  # fmt: skip
     return load_policy(str(train(env, cfg, run, quiet=True)))
+
+
+@pytest.fixture(scope="module")
+def robot_policy(tmp_path_factory):
+    return _tiny_robot_walk(tmp_path_factory.mktemp("robot-walk"))
+
+
+@pytest.fixture(scope="module")
+def history_policy(tmp_path_factory):
+    """The same with two past steps of the sensors in the actor's input (sensor_history 2)."""
+    return _tiny_robot_walk(tmp_path_factory.mktemp("robot-walk-history"), sensor_history=2)
 
 
 def test_actor_reads_the_robots_part_only(robot_policy):
@@ -77,7 +86,9 @@ def _run_side_by_side(policy, controller, steps=150, seed=0):
         action = np.asarray(policy(obs)).reshape(1, -1)
         expected = sim.joint_targets(action, noise=False)[0]
         worst_t = max(worst_t, float(np.abs(expected - targets).max()))
-        worst_o = max(worst_o, float(np.abs(controller.last_observation - obs[0, :100]).max()))
+        actor = controller.last_observation
+        assert len(actor) == sim.obs_structure["actor"].stop
+        worst_o = max(worst_o, float(np.abs(actor - obs[0, : len(actor)]).max()))
         obs, _, term, trunc, _ = sim.step(action)
         ran = k + 1
         if term[0] or trunc[0]:
@@ -86,9 +97,11 @@ def _run_side_by_side(policy, controller, steps=150, seed=0):
     return worst_t, worst_o
 
 
-def test_controller_from_raw_readings_gives_the_envs_targets(robot_policy):
+@pytest.mark.parametrize("name", ["robot_policy", "history_policy"])
+def test_controller_from_raw_readings_gives_the_envs_targets(name, request):
     from lorm.export_onnx import controller_for
 
+    robot_policy = request.getfixturevalue(name)
     controller = controller_for(robot_policy.path)
     assert controller.observation == "robot"
     worst_t, worst_o = _run_side_by_side(robot_policy, controller)
@@ -123,8 +136,10 @@ def test_step_raw_refuses_a_policy_on_the_papers_state():
         controller.step_raw(np.full(20, 2048), [512] * 3, [512, 512, 640], (0.3, 0, 0))
 
 
-def test_resume_restores_the_sensors_bit_for_bit():
-    cfg = LormConfig(task="command", observation="robot", seed=1, randomization=ROBOT_RANDOMIZATION)
+@pytest.mark.parametrize("history", [0, 2])
+def test_resume_restores_the_sensors_bit_for_bit(history):
+    cfg = LormConfig(task="command", observation="robot", seed=1, randomization=ROBOT_RANDOMIZATION,
+                     sensor_history=history)  # fmt: skip
     a = LormBatch(cfg, num_envs=2)
     a.reset()
     rng = np.random.default_rng(0)
@@ -149,9 +164,52 @@ def test_resume_restores_the_sensors_bit_for_bit():
         ({"observation": "camera"}, "observation must be one of paper, robot"),
         ({"randomization": {"joint_offset": 0.5}}, "joint_offset must be in"),
         ({"randomization": {"obs_latency": (0.0, 2.0)}}, "obs_latency must be"),
+        ({"sensor_history": 9}, r"sensor_history must be an integer in 0\.\.8"),
+        ({"sensor_history": 1.5}, r"sensor_history must be an integer"),
+        (
+            {"observation": "paper", "sensor_history": 2},
+            "sensor_history 2 needs observation 'robot'",
+        ),
     ],
 )
 def test_config_refuses_what_a_robot_cannot_measure(changes, message):
     base = {"task": "command", "observation": "robot"}
     with pytest.raises(ValueError, match=message):
         LormConfig(**{**base, **changes})
+
+
+def test_the_history_holds_the_past_steps_sensors_newest_first():
+    """sensor_history 2 in the env: the actor's input is this step's 61 sensor numbers, then the
+    previous step's, then the one before; the history does not change the physics or this
+    step's numbers (the same episode without it), and each past block is the sensors of that
+    step with the action it took (lorm.sensors.RobotObserver)."""
+    base = LormConfig(
+        task="command",
+        observation="robot",
+        seed=3,
+        symmetry="none",
+        randomization=ROBOT_RANDOMIZATION,
+    )  # fmt: skip (no mirrored phases)
+    long = dataclasses.replace(base, sensor_history=2)
+    a, b = LormBatch(base, num_envs=2), LormBatch(long, num_envs=2)
+    assert b.obs_structure["actor"] == slice(0, 100 + 2 * 61)
+    assert b.obs_structure["command"] == slice(183 + 36, 183 + 39)
+    oa, ob = a.reset(), b.reset()
+    np.testing.assert_array_equal(ob[:, 61:122], ob[:, :61])  # a new episode: filled with it
+    np.testing.assert_array_equal(ob[:, 122:183], ob[:, :61])
+    rng = np.random.default_rng(0)
+    seen = [oa]
+    for _ in range(4):
+        action = rng.uniform(-0.3, 0.3, (2, 12))
+        oa, _, ta, _, _ = a.step(action)
+        ob, _, tb, _, _ = b.step(action)
+        assert not ta.any() and not tb.any()
+        seen.append(oa)
+        np.testing.assert_array_equal(a.qpos, b.qpos)
+        np.testing.assert_array_equal(ob[:, :61], oa[:, :61])
+        np.testing.assert_array_equal(ob[:, 183:], oa[:, 61:])  # reference, command, critic
+    pa = slice(49, 61)  # prev_action in the 61
+    for j, block in ((1, slice(61, 122)), (2, slice(122, 183))):
+        past, after = seen[-1 - j], seen[-j]  # the step's observation and the next one's
+        np.testing.assert_array_equal(ob[:, block][:, :49], past[:, :49])
+        np.testing.assert_array_equal(ob[:, block][:, pa], after[:, pa])  # the action it took

@@ -247,3 +247,41 @@ def test_the_speed_loops_velocity_is_forward_in_the_heading_frame():
     assert b.body_vel[0, 0] == pytest.approx(0.3125)
     assert b.cycle_vx[0] == pytest.approx(0.3125)  # the window is one step long here
     assert b.body_vel[0, 1] == pytest.approx(0.0, abs=1e-12)  # no sideways part
+
+
+def test_a_history_of_two_steps_by_hand():
+    """RobotObserver(history=2): encoder ticks 2048 + 10·t on joint 0 at step t, the action set
+    after step t = t / 10 on output 0. The observation's blocks of 61 are steps t, t-1, t-2; the
+    reset fills them with the first; each past block carries the action its step took; the
+    mirror reflects every block alike (the gyro's x flips in each)."""
+    from lorm.sensors import RobotObserver, mirror_robot_obs
+
+    obs = RobotObserver(1, history=2)
+    tick = 2 * np.pi / 4096
+    gyro = np.array([[600, 512, 512]])  # +88 counts about x: 88 × 3.125 °/s
+    accel = np.array([[512, 512, 640]])
+
+    def ticks(t):
+        out = np.full((1, 20), 2048)
+        out[0, 0] += 10 * t
+        return out
+
+    obs.reset([0], ticks(0), gyro, accel)
+    o = obs.observation()
+    assert o.shape == (1, 183)
+    assert o[0, 0] == o[0, 61] == o[0, 122] == 0.0
+    obs.set_action([0], np.r_[0.0, np.zeros(11)])
+    for t in (1, 2):
+        obs.update(ticks(t), gyro, accel, np.zeros((1, 3)))
+        obs.set_action([0], np.r_[t / 10, np.zeros(11)])
+    o = obs.observation()[0]
+    assert o[0] == pytest.approx(20 * tick) and o[61] == pytest.approx(10 * tick)
+    assert o[122] == 0.0
+    assert o[20] == pytest.approx(10 * tick / 0.032)  # joint 0's rate now
+    assert o[61 + 20] == pytest.approx(10 * tick / 0.032) and o[122 + 20] == 0.0
+    # prev_action (49-60): now the action of step 2; step 1's block: its own, 0.1; step 0's: 0
+    assert o[49] == pytest.approx(0.2) and o[61 + 49] == pytest.approx(0.1) and o[122 + 49] == 0.0
+    rate = np.radians(88 * 3.125)
+    m = mirror_robot_obs(obs.observation())[0]
+    for k in (0, 61, 122):
+        assert o[k + 40] == pytest.approx(rate) and m[k + 40] == pytest.approx(-rate)

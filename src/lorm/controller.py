@@ -214,7 +214,10 @@ class Controller:
             self.speed_loop = SpeedLoop(speed_loop, 1, self.command_slice.start, *ranges,
                                         mirror=env["mirror"])  # fmt: skip
         self.observation = m["observation"].get("kind", "paper")  # "robot": step_raw
-        self.observer = RobotObserver(1) if self.observation == "robot" else None
+        self.observer = None
+        if self.observation == "robot":
+            history = int(m["env_config"].get("sensor_history", 0))
+            self.observer = RobotObserver(1, history=history)
         self.reset(phase)
 
     def reset(self, phase: int = 0) -> None:

@@ -127,6 +127,7 @@ ROBOT_OBS_PARTS: tuple[tuple[str, int], ...] = (
 
 ROBOT_OBS_LAYOUT: dict[str, slice] = _layout(ROBOT_OBS_PARTS)
 ROBOT_OBS_DIM = sum(d for _, d in ROBOT_OBS_PARTS)  # 61
+MAX_SENSOR_HISTORY = 8  # [control steps] the most past steps the actor may also see
 
 
 def _robot_obs_mirror() -> tuple[np.ndarray, np.ndarray]:
@@ -153,9 +154,16 @@ def _robot_obs_mirror() -> tuple[np.ndarray, np.ndarray]:
 ROBOT_OBS_MIRROR_PERM, ROBOT_OBS_MIRROR_SIGN = _robot_obs_mirror()
 
 
+def sensor_dim(history: int = 0) -> int:
+    """Length of the sensor part with ``history`` past steps: 61 × (1 + history)."""
+    return ROBOT_OBS_DIM * (1 + history)
+
+
 def mirror_robot_obs(x: np.ndarray) -> np.ndarray:
-    """Mirror (..., 61) sensor parts (last axis); its own inverse."""
-    return x[..., ROBOT_OBS_MIRROR_PERM] * ROBOT_OBS_MIRROR_SIGN
+    """Mirror (..., 61 × k) sensor parts (last axis: the current step, then any history, each
+    block of 61 mirrored alike); its own inverse."""
+    blocks = x.reshape(*x.shape[:-1], -1, ROBOT_OBS_DIM)
+    return (blocks[..., ROBOT_OBS_MIRROR_PERM] * ROBOT_OBS_MIRROR_SIGN).reshape(x.shape)
 
 
 class RobotObserver:
@@ -167,10 +175,20 @@ class RobotObserver:
     :meth:`reset` with the first readings of an episode, then :meth:`update` once per control step
     with that step's readings and command (the command held during the step that just ended), and
     :meth:`set_action` with the residual bias sent to the servos.
+
+    With ``history`` = k > 0 (``LormConfig.sensor_history``) the observation also holds the 61
+    numbers of each of the last k steps, newest first: the block of step t - j as it stood at the
+    end of that step, once its action was set (so its ``prev_action`` is the action of step
+    t - j itself). A new episode fills the history with its first observation.
     """
 
-    def __init__(self, num: int = 1, dt: float = CONTROL_DT):
-        self.num, self.dt = num, dt
+    def __init__(self, num: int = 1, dt: float = CONTROL_DT, history: int = 0):
+        if not (isinstance(history, int) and 0 <= history <= MAX_SENSOR_HISTORY):
+            raise ValueError(
+                f"history must be an integer in 0..{MAX_SENSOR_HISTORY}; got {history!r}"
+            )
+        self.num, self.dt, self.history = num, dt, history
+        self.past = np.zeros((num, history, ROBOT_OBS_DIM))  # newest first
         self.prev_q = np.zeros((num, NUM_JOINTS))
         self.q = np.zeros((num, NUM_JOINTS))
         self.qdot = np.zeros((num, NUM_JOINTS))
@@ -182,7 +200,7 @@ class RobotObserver:
 
         self.odometry = LegOdometry(num, dt)
 
-    STATE = ("prev_q", "q", "qdot", "gyro", "up", "heading", "prev_action")
+    STATE = ("prev_q", "q", "qdot", "gyro", "up", "heading", "prev_action", "past")
 
     def get_state(self) -> dict[str, np.ndarray]:
         out = {f"observer.{k}": getattr(self, k).copy() for k in self.STATE}
@@ -213,11 +231,15 @@ class RobotObserver:
         self.heading[ids] = 0.0
         self.prev_action[ids] = 0.0
         self.odometry.reset(ids, q, self.up[ids])
+        if self.history:
+            self.past[ids] = self._current(ids)[:, None, :]
 
     def update(self, ticks, gyro_raw, accel_raw, command) -> None:
         """One control step of all N robots: (N, 20) ticks, (N, 3) gyro and accelerometer counts,
         (N, 3) command (v_x, v_y, ω_z) held during the step."""
         dt = self.dt
+        if self.history:  # the step that just ended, as it stood, becomes the newest past block
+            self.past = np.concatenate([self._current()[:, None, :], self.past[:, :-1]], axis=1)
         q = ticks_to_angle(ticks)
         self.prev_q, self.q = self.q, q
         self.qdot = (q - self.prev_q) / dt
@@ -240,7 +262,15 @@ class RobotObserver:
         self.prev_action[np.asarray(ids)] = action_body
 
     def observation(self, ids=slice(None)) -> np.ndarray:
-        """(n, 61) sensor observations in :data:`ROBOT_OBS_PARTS` order (body frame)."""
+        """(n, 61 × (1 + history)) sensor observations: this step's in :data:`ROBOT_OBS_PARTS`
+        order (body frame), then the history's blocks, newest first."""
+        now = self._current(ids)
+        if not self.history:
+            return now
+        return np.concatenate([now, self.past[ids].reshape(len(now), -1)], axis=1)
+
+    def _current(self, ids=slice(None)) -> np.ndarray:
+        """(n, 61) this step's sensor numbers in :data:`ROBOT_OBS_PARTS` order."""
         parts = {
             "joint_pos": self.q[ids], "joint_vel": self.qdot[ids], "gyro": self.gyro[ids],
             "gravity": self.up[ids], "heading": self.heading[ids, None],
@@ -260,10 +290,10 @@ def actor_observation(
     mirrored: np.ndarray,
     command_mirror: np.ndarray,
 ) -> np.ndarray:
-    """The actor's input: (n, 61) sensor parts, (n, 36) reference state and phase of the current
-    phase (already mirrored by the reference table under state-action symmetry), (n, 3) command;
-    rows with ``mirrored`` (phases 9-17 under state-action symmetry, Fig. 6) see the sensors and
-    the command reflected. Returns (n, 100) float32."""
+    """The actor's input: (n, 61 × (1 + history)) sensor parts, (n, 36) reference state and
+    phase of the current phase (already mirrored by the reference table under state-action
+    symmetry), (n, 3) command; rows with ``mirrored`` (phases 9-17 under state-action symmetry,
+    Fig. 6) see the sensors and the command reflected. Returns (n, 100 + 61 × history) float32."""
     sensors = np.where(mirrored[:, None], mirror_robot_obs(sensors), sensors)
     command = np.where(mirrored[:, None], command * command_mirror, command)
     return np.concatenate([sensors, reference, command], axis=1).astype(np.float32)

@@ -99,7 +99,9 @@ class LormBatch:
         self.reference = reference if reference is not None else load_env_reference(config)
         self.commanded = config.task == "command"
         self.obs_structure = observation_structure(config)
-        self.paper_structure = observation_structure(replace_config(config, observation="paper"))
+        self.paper_structure = observation_structure(
+            replace_config(config, observation="paper", sensor_history=0)
+        )
         self.obs_dim = observation_size(config)
         # Persistent: one MjData per simulation, so the positions and velocities computed at the
         # end of a step (stage=_END_STAGE, needed for the state) are where the next step starts

@@ -138,6 +138,10 @@ class LormEnv(gym.Env):
     | 100-173 | critic: the 74-D observation of task "command" without noise (Table 2's state) | |
     | 174-176 | critic: the true cycle-mean velocity (v̄_x, v̄_y, ω̄_z) | m/s, rad/s |
 
+    With ``sensor_history`` = k > 0 (ours; 0 by default) the actor also sees the 61 sensor
+    numbers (0-60 above) of each of the last k steps, newest first, right after this step's: the
+    reference, phase, command and critic parts move up by 61 × k.
+
     The readings carry an observation latency of U(``obs_latency``) control steps (the previous
     and current readings interpolated), and are quantized to ticks and counts; the same
     :class:`lorm.sensors.RobotObserver` turns them into the actor's input in the simulation and

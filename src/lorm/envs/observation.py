@@ -37,7 +37,7 @@ def observation_structure(config: LormConfig) -> dict[str, slice]:
     the command and, with ``command.observe_velocity``, the cycle-mean velocity; for observation
     "robot", :func:`lorm.envs.robot_obs.robot_structure` (actor, then critic)."""
     if config.observation == "robot":
-        return robot_structure(OBS_DIM + COMMAND_DIM)
+        return robot_structure(OBS_DIM + COMMAND_DIM, config.sensor_history)
     out = dict(OBSERVATION_STRUCTURE)
     if config.task == "command":
         out["command"] = slice(OBS_DIM, OBS_DIM + COMMAND_DIM)

@@ -51,23 +51,26 @@ from lorm.sensors import (
     accel_to_raw,
     angle_to_ticks,
     gyro_to_raw,
+    sensor_dim,
 )
 
-ACTOR_DIM = ROBOT_OBS_DIM + 36 + 3  # sensors, reference state and phase, command
+ACTOR_DIM = ROBOT_OBS_DIM + 36 + 3  # sensors, reference state and phase, command (no history)
 CRITIC_DIM = 74 + 3  # the paper's observation with the command, the true cycle-mean velocity
 READING_DIM = NUM_JOINTS + 6  # joint angles, gyro, accelerometer (physical units)
 
 
-def robot_structure(paper_obs_dim: int) -> dict[str, slice]:
-    """Name -> slice of the robot observation (actor parts, then the critic's)."""
-    s = ROBOT_OBS_DIM
+def robot_structure(paper_obs_dim: int, history: int = 0) -> dict[str, slice]:
+    """Name -> slice of the robot observation (actor parts, then the critic's), with ``history``
+    past steps of the sensors (LormConfig.sensor_history) after this step's."""
+    s = sensor_dim(history)
+    actor = s + 36 + 3
     return {
         "sensors": slice(0, s),
         "reference_state": slice(s, s + 35),
         "phase": slice(s + 35, s + 36),
         "command": slice(s + 36, s + 39),
-        "actor": slice(0, ACTOR_DIM),
-        "critic": slice(ACTOR_DIM, ACTOR_DIM + paper_obs_dim + 3),
+        "actor": slice(0, actor),
+        "critic": slice(actor, actor + paper_obs_dim + 3),
     }
 
 
@@ -120,7 +123,7 @@ class RobotSensing:
         self.accel_bias = np.zeros((n, 3))
         self.obs_delay = np.zeros(n)  # [control steps] in [0, 1]
         self.prev_reading = np.zeros((n, READING_DIM))
-        self.observer = RobotObserver(n)
+        self.observer = RobotObserver(n, history=batch.config.sensor_history)
         # The raw readings the observer got last (what a robot's bus would have delivered).
         self.last_ticks = np.zeros((n, NUM_JOINTS), dtype=np.int64)
         self.last_gyro = np.zeros((n, 3), dtype=np.int64)
