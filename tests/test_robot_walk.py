@@ -111,15 +111,17 @@ def test_controller_from_raw_readings_gives_the_envs_targets(name, request):
     assert worst_t <= 1e-6
 
 
-def test_onnx_export_of_a_robot_walk_keeps_the_actor_alone(robot_policy, tmp_path):
+@pytest.mark.parametrize("name, size", [("robot_policy", 100), ("history_policy", 100 + 2 * 61)])
+def test_onnx_export_of_a_robot_walk_keeps_the_actor_alone(name, size, request, tmp_path):
     from lorm.controller import Controller
     from lorm.export_onnx import export_onnx
 
+    robot_policy = request.getfixturevalue(name)
     meta = export_onnx(robot_policy, tmp_path / "walk.onnx")
     assert meta["observation"]["kind"] == "robot"
-    assert meta["observation"]["size"] == 100
+    assert meta["observation"]["size"] == size
     assert "critic" not in meta["observation"]["structure"]
-    assert len(meta["observation"]["normalisation"]["mean"]) == 100
+    assert len(meta["observation"]["normalisation"]["mean"]) == size
     assert meta["observation"]["sensors"]["scales"]["ticks_per_rev"] == 4096
     for backend in ("onnxruntime", "numpy"):
         controller = Controller(tmp_path / "walk.onnx", backend=backend)
