@@ -54,6 +54,7 @@ from lorm.robot.constants import (
     NUM_JOINTS,
 )
 from lorm.robot.state import _layout, wrap_angle  # the one layout builder and angle wrap
+from lorm.validate import is_integer
 
 # --- Scales (docs/HARDWARE.md "IMU scaling", "MX-28") ----------------------------------------
 TICKS_PER_REV = 4096  # MX-28 in 4096-tick mode: 0..4095 = 360°
@@ -130,6 +131,16 @@ ROBOT_OBS_DIM = sum(d for _, d in ROBOT_OBS_PARTS)  # 61
 MAX_SENSOR_HISTORY = 8  # [control steps] the most past steps the actor may also see
 
 
+def check_history(value, name: str = "history") -> int:
+    """``value`` as a sensor history length, or ``ValueError`` naming ``name``: an integer in
+    0..MAX_SENSOR_HISTORY control steps (LormConfig.sensor_history, RobotObserver)."""
+    if not (is_integer(value) and 0 <= value <= MAX_SENSOR_HISTORY):
+        raise ValueError(
+            f"{name} must be an integer in 0..{MAX_SENSOR_HISTORY} control steps; got {value!r}"
+        )
+    return int(value)
+
+
 def _robot_obs_mirror() -> tuple[np.ndarray, np.ndarray]:
     """Left/right reflection (y -> -y) of the sensor part: joints swap sides (FACTS §1c), the
     gyro's x and z flip (an axial vector), gravity's y flips, the heading flips, the sideways
@@ -183,10 +194,7 @@ class RobotObserver:
     """
 
     def __init__(self, num: int = 1, dt: float = CONTROL_DT, history: int = 0):
-        if not (isinstance(history, int) and 0 <= history <= MAX_SENSOR_HISTORY):
-            raise ValueError(
-                f"history must be an integer in 0..{MAX_SENSOR_HISTORY}; got {history!r}"
-            )
+        history = check_history(history)
         self.num, self.dt, self.history = num, dt, history
         self.past = np.zeros((num, history, ROBOT_OBS_DIM))  # newest first
         self.prev_q = np.zeros((num, NUM_JOINTS))

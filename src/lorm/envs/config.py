@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lorm.robot.servo import SERVO_MODELS
-from lorm.sensors import MAX_SENSOR_HISTORY
+from lorm.sensors import check_history
 from lorm.symmetry import MIRROR_MODES
 from lorm.termination import COM_HEIGHT_LIMIT, TILT_LIMIT_DEG
 from lorm.terrain import TerrainConfig
@@ -436,9 +436,7 @@ class LormConfig:
 
     task: str = "fast"  # "fast" (Eq. 20), "track" (Eq. 21) or "command" (ours, CommandConfig)
     observation: str = "paper"  # "paper" (Table 2) or "robot" (what the robot measures; command)
-    sensor_history: int = (
-        0  # observation "robot": the actor also sees this many past steps' sensors
-    )
+    sensor_history: int = 0  # observation "robot": past steps of the sensors the actor sees
     target_speed: float = 0.313  # [m/s] v_t of Eq. 21b, task "track" only
     l_max: float = 0.02  # [m] L_max of Eq. 20, ceiling of the forward step reward
     terrain: TerrainConfig = field(default_factory=TerrainConfig)
@@ -486,11 +484,7 @@ class LormConfig:
 
         choice("task", self.task, TASKS)
         choice("observation", self.observation, OBSERVATIONS)
-        if not (is_integer(self.sensor_history) and 0 <= self.sensor_history <= MAX_SENSOR_HISTORY):
-            raise ValueError(
-                f"sensor_history must be an integer in 0..{MAX_SENSOR_HISTORY} control steps; "
-                f"got {self.sensor_history!r}"
-            )
+        check_history(self.sensor_history, "sensor_history")
         if self.sensor_history and self.observation != "robot":
             raise ValueError(
                 f"sensor_history {self.sensor_history} needs observation 'robot'; got observation "

@@ -46,7 +46,6 @@ from lorm.sensors import (
     GRAVITY,
     GYRO_BIAS_MAX,
     GYRO_NOISE_STD,
-    ROBOT_OBS_DIM,
     RobotObserver,
     accel_to_raw,
     angle_to_ticks,
@@ -54,7 +53,6 @@ from lorm.sensors import (
     sensor_dim,
 )
 
-ACTOR_DIM = ROBOT_OBS_DIM + 36 + 3  # sensors, reference state and phase, command (no history)
 CRITIC_DIM = 74 + 3  # the paper's observation with the command, the true cycle-mean velocity
 READING_DIM = NUM_JOINTS + 6  # joint angles, gyro, accelerometer (physical units)
 
@@ -63,7 +61,7 @@ def robot_structure(paper_obs_dim: int, history: int = 0) -> dict[str, slice]:
     """Name -> slice of the robot observation (actor parts, then the critic's), with ``history``
     past steps of the sensors (LormConfig.sensor_history) after this step's."""
     s = sensor_dim(history)
-    actor = s + 36 + 3
+    actor = s + 36 + 3  # sensors, reference state and phase, command
     return {
         "sensors": slice(0, s),
         "reference_state": slice(s, s + 35),
@@ -72,6 +70,9 @@ def robot_structure(paper_obs_dim: int, history: int = 0) -> dict[str, slice]:
         "actor": slice(0, actor),
         "critic": slice(actor, actor + paper_obs_dim + 3),
     }
+
+
+ACTOR_DIM = robot_structure(0)["actor"].stop  # 100: the actor's input without a history
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
