@@ -189,9 +189,9 @@ def test_the_history_holds_the_past_steps_sensors_newest_first():
         task="command",
         observation="robot",
         seed=3,
-        symmetry="none",
+        symmetry="none",  # no mirrored phases: each past block is that step's as it was seen
         randomization=ROBOT_RANDOMIZATION,
-    )  # fmt: skip (no mirrored phases)
+    )
     long = dataclasses.replace(base, sensor_history=2)
     a, b = LormBatch(base, num_envs=2), LormBatch(long, num_envs=2)
     assert b.obs_structure["actor"] == slice(0, 100 + 2 * 61)
