@@ -102,6 +102,21 @@ def test_resume_continues_from_checkpoint(tmp_path):
         train(dataclasses.replace(ENV, task="track"), cfg, tmp_path, resume=True, quiet=True)
 
 
+def test_resume_of_a_run_saved_before_a_setting_existed(tmp_path):
+    """A run saved by an older lorm lacks the settings added since; their defaults keep the old
+    behaviour, so it resumes; a changed setting is still refused by name."""
+    cfg = get_preset("fast", total_steps=4096, **SMALL)
+    train(ENV, cfg, tmp_path, quiet=True)
+    config = json.loads((tmp_path / "config.json").read_text())
+    del config["env"]["randomization"]["sensor_ramp"], config["env"]["sensor_history"]
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    longer = dataclasses.replace(cfg, total_steps=8192)
+    train(ENV, longer, tmp_path, resume=True, quiet=True)
+    assert latest_checkpoint(tmp_path)[0] == 8192
+    with pytest.raises(ValueError, match="env setting task is 'track', but the run was saved"):
+        train(dataclasses.replace(ENV, task="track"), longer, tmp_path, resume=True, quiet=True)
+
+
 def test_resume_without_checkpoint_is_an_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         train(ENV, get_preset("fast", total_steps=4096, **SMALL), tmp_path, resume=True, quiet=True)
