@@ -83,7 +83,9 @@ class Sim:
 
 class ReferenceController(HoldController):
     """Plays the reference gait's 18 joint-target phases open loop, one per step: the robot
-    walks (about 0.09 m/s) without any feedback."""
+    walks for about 3 s and then falls (after 99 steps through the simulated bus, 103 in the env
+    with a zero residual: the engine itself walks on its 8 ms ticks, not on these 32 ms holds);
+    enough for a run stopped mid-walk."""
 
     def __init__(self):
         from lorm.reference.motion import load_reference

@@ -255,7 +255,7 @@ def test_corrupt_packets_are_retried_counted_and_the_run_goes_on(tmp_path):
 
 def test_ctrl_c_mid_walk_goes_to_the_safe_pose_then_torque_off(tmp_path):
     log_path = tmp_path / "sigint.jsonl"
-    with Sim(tmp_path, "--lockstep") as sim:  # the open-loop gait walks at any machine speed
+    with Sim(tmp_path, "--lockstep") as sim:  # the open-loop gait steps at any machine speed
         proc = subprocess.Popen([PYTHON, str(ROOT / "tests" / "robot_helpers.py"), sim.port,
                                  str(log_path), "reference", "0"], stderr=subprocess.PIPE,
                                 text=True, cwd=ROOT)  # fmt: skip
