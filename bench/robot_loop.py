@@ -169,7 +169,7 @@ def measure(policy: str = "walk", command=(0.3, 0.0, 0.0), seconds: float = 30.0
         "speed_bus": _bus_speed(state, run),
         "cpu": cpu_model(), "load_average": [round(x, 2) for x in os.getloadavg()],
     }  # fmt: skip
-    if compare and policy != STAND:
+    if compare and policy != STAND and run:  # a run stopped before its first step: no walk
         result.update(eval_speed(policy, command, len(run), seed))
         if result["speed_bus"] is not None and result["speed_eval"]:
             result["speed_ratio"] = round(result["speed_bus"] / result["speed_eval"], 4)
