@@ -103,6 +103,11 @@ def test_runner_trains_evaluates_tabulates_and_skips_finished_runs(
 def test_an_identical_run_of_another_experiment_is_reused(tiny_experiment, tmp_path, monkeypatch):
     kw = dict(seeds=[0], eval_seeds=[1], eval_steps=20, train_overrides=TINY_TRAIN, quiet=True)
     run_experiment("tiny", tmp_path, log=lambda _: None, **kw)
+    # Saved by an older lorm, without the settings added since: still the identical run.
+    config_path = tmp_path / "tiny" / "RSI" / "seed0" / "config.json"
+    config = json.loads(config_path.read_text())
+    del config["env"]["randomization"]["sensor_ramp"], config["env"]["sensor_history"]
+    config_path.write_text(json.dumps(config))
     twin = dataclasses.replace(
         tiny_experiment, name="tiny-twin",
         variants=(Variant("random start", {"init": "rsi"}), Variant("phase 3 noise", {"action_noise_std": 0.02})),

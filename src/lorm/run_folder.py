@@ -175,6 +175,20 @@ def read_run_config(run_dir: Path | str) -> dict:
     return saved
 
 
+def saved_env_settings(saved_env: dict) -> dict:
+    """A run's saved env table, as JSON data, with the default of every setting added since it
+    was saved (a new setting's default keeps the behaviour of the code before it): what a resume
+    and a reused identical run compare with the settings asked for. A table this version cannot
+    read comes back as it is, so that the comparison names its first differing field."""
+    from lorm.envs.config import config_from_dict, config_to_dict
+
+    try:
+        filled = config_to_dict(config_from_dict(saved_env))
+    except (TypeError, ValueError):
+        return saved_env
+    return json.loads(json.dumps(filled, default=str))
+
+
 def write_run_config(run_dir: Path | str, record: dict) -> None:
     """Write config.json atomically."""
     atomic_write_text(config_path(run_dir), json.dumps(record, indent=2, default=str))

@@ -53,6 +53,7 @@ from lorm.run_folder import (
     TEMP_CHECKPOINTS,
     read_progress,
     read_run_config,
+    saved_env_settings,
 )
 from lorm.utils import atomic_write_text, environment_versions
 
@@ -290,7 +291,7 @@ def find_finished_twin(out: Path, env_cfg: LormConfig, train_cfg) -> Path | None
             saved = read_run_config(run)
         except (OSError, ValueError):  # unreadable or corrupt: not a twin
             continue
-        if {"env": saved.get("env"), "train": saved.get("train")} != wanted:
+        if {"env": saved_env_settings(saved["env"]), "train": saved["train"]} != wanted:
             continue
         if finished_steps(run, train_cfg.total_steps)[0]:
             return run

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from lorm.envs.config import LormConfig, config_from_dict, config_to_dict
+from lorm.envs.config import LormConfig, config_to_dict
 from lorm.export import git_state
 from lorm.policies import export_policy
 from lorm.robot.constants import CONTROL_DT
@@ -38,6 +38,7 @@ from lorm.run_folder import (
     read_progress,
     read_run_config,
     run_leftovers,
+    saved_env_settings,
     stale_temp_checkpoints,
     temp_checkpoint_dir,
     tensorboard_dir,
@@ -325,18 +326,6 @@ def compare_saved(saved: dict, new: dict, what: str, allow=()) -> None:
         )
 
 
-def with_defaults(saved_env: dict) -> dict:
-    """A saved env table with the default of every setting added since the run was saved (a
-    setting's default keeps the behaviour of the code before it), as JSON data like the new
-    record; a table this version cannot read is compared as it is, so the refusal names its
-    first differing field."""
-    try:
-        filled = config_to_dict(config_from_dict(saved_env))
-    except (TypeError, ValueError):
-        return saved_env
-    return json.loads(json.dumps(filled, default=str))
-
-
 class ProgressCallback(BaseCallback):
     """Progress bar, reward terms and forward speed to TensorBoard, periodic checkpoints.
 
@@ -591,7 +580,7 @@ def _train_locked(env_cfg, cfg, run_dir, resume, quiet, eval_hook, command, stat
     if existing is not None:
         saved = read_run_config(run_dir)
         new = json.loads(json.dumps(config_record, default=str))
-        compare_saved(with_defaults(saved["env"]), new["env"], "env")
+        compare_saved(saved_env_settings(saved["env"]), new["env"], "env")
         compare_saved(saved["train"], new["train"], "training", allow=("total_steps", "nthread"))
         if cfg.total_steps < saved["train"]["total_steps"]:
             raise ValueError(
