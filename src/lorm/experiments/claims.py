@@ -369,7 +369,8 @@ PROTOCOLS: tuple[dict, ...] = (
      "plain": None, "slopes": None},
 )  # fmt: skip
 
-# Causes of the slope-series protocol's verdicts on Tables 8-10 (its runs of 2026-12-15).
+# Causes of each protocol's verdicts on Tables 8-10: the slope-series protocol (its runs of
+# 2026-12-15).
 _PUSHES_DRAWN = protocol(
     "the paper says neither where its force acts nor how its size is drawn; ours acts on the "
     "torso, uniform up to 10 N fore-aft or 6 N sideways, one axis at a time"
@@ -388,6 +389,12 @@ _CAUSES: dict[tuple[str, str], tuple[Cause, ...]] = {
         _PUSHES_DRAWN,
         worse(),
     ),
+    # Its runs of 2026-12-24: trained on the condition it is tested on.
+    (_OWN, "uneven"): (
+        worse("without a fall, but drifting as our walks do on plain ground, where the paper's "
+              "straightness is not reproduced either (straightness-heading-band)"),
+    ),
+    (_OWN, "pushes"): (_PUSHES_DRAWN, worse()),
 }  # fmt: skip
 
 
